@@ -412,6 +412,7 @@ class TwinState:
     y: np.ndarray
     tip_force: Any = None  # last twin.soil.TipForce (None out of the soil or without soil)
     op_state: Any = None  # the operator's memory (e.g. integral of the tracking error)
+    step_index: int = 0  # macro steps taken: t = step_index * dt, exact on the step grid
 
 
 @dataclass
@@ -524,7 +525,10 @@ def step(model: TwinModel, s: TwinState) -> TwinState:
                                  f"{model.settings.max_pressure / 1e5:.0f} bar at t = {s.t:.3f} s")
     if not np.all(np.isfinite(mech.q)):
         raise SimulationDiverged(f"mechanics not finite at t = {s.t:.3f} s")
-    s.x, s.y, s.mech, s.t = x, y, mech, s.t + dt
+    # t from the step count, not by summing dt: the sum drifts (2500 x 1 ms = 2.4999999999998 s)
+    # and a table's step at 2.5 s would then be applied one macro step late
+    s.step_index += 1
+    s.x, s.y, s.mech, s.t = x, y, mech, s.step_index * dt
     return s
 
 

@@ -3,12 +3,15 @@
 The reference (twin.cosim.simulate_monolithic) solves the mechanics and the circuit as one
 stiff ODE with scipy's Radau (rtol 1e-6), no macro step. Over the whole Table 7.10 cycle:
 
-Measured (1 ms macro step): joint angles within 0.04 deg of the reference (target 0.2);
-cylinder pressures within 1.6 % of their peak at the 99th percentile, but up to 5.0 % in
-the 10 ms that follow the instantaneous 0 -> 100 % valve steps of Table 7.10 at 2.5 s
-(target: 2 % everywhere — not met at those instants; see the closing note of issue #4).
-Halving the macro step changes joint angles by < 0.06 deg and pressures by < 2 % of peak
-at the 99th percentile.
+Targets (issue #4): cylinder pressures within 2 % of their peak and joint angles within
+0.2 deg of the reference everywhere, and halving the macro step changes them by less.
+
+Measured (1 ms macro step): joints within 0.055 deg, pressures within 1.73 % of peak (worst
+at 10.27 s, bucket head, in the 0 -> -50 % retraction ramp), 0.63 % at the 99th percentile.
+1 ms against 0.5 ms: 0.036 deg and 0.89 %. (At 2 ms the pressures are 4.1 % off: the
+scheme is first order in the exchange.) Until the step count fixed the clock, summed time
+(2500 x 1 ms = 2.4999999999998 s) applied Table 7.10's 2.5 s valve step one step late and
+gave 5.0 % there.
 """
 
 import dataclasses
@@ -75,11 +78,8 @@ def test_staggered_matches_the_monolithic_reference(reference):
     p_ref, q_ref = reference
     p, q = _staggered(1e-3)
     ep, eq = _errors(p, q, p_ref, q_ref)
-    assert np.max(eq) < 0.2  # deg, issue #4
-    assert np.all(np.percentile(ep, 99, axis=0) < 0.02)  # 2 % of peak (99th percentile)
-    assert np.max(ep) < 0.06  # measured 5.0 % right after the 0 -> 100 % valve step
-    worst = np.unravel_index(np.argmax(ep), ep.shape)[0] * 0.01
-    assert 2.4 < worst < 2.7 or np.max(ep) < 0.02  # the excess sits at the 2.5 s step
+    assert np.max(eq) < 0.2  # deg, issue #4 (measured 0.055)
+    assert np.max(ep) < 0.02  # 2 % of each channel's peak, issue #4 (measured 1.73 %)
 
 
 @pytest.mark.slow
@@ -87,8 +87,8 @@ def test_halving_the_macro_step_changes_less_than_the_tolerance(reference):
     p1, q1 = _staggered(1e-3)
     p2, q2 = _staggered(5e-4)
     ep, eq = _errors(p1, q1, p2, q2)
-    assert np.max(eq) < 0.2
-    assert np.all(np.percentile(ep, 99, axis=0) < 0.02)
+    assert np.max(eq) < 0.2  # deg (measured 0.036)
+    assert np.max(ep) < 0.02  # of peak (measured 0.89 %)
     p_ref, q_ref = reference
     e_half, _ = _errors(p2, q2, p_ref, q_ref)
-    assert np.max(e_half) < 0.02  # at 0.5 ms the reference is met everywhere (measured 1.3 %)
+    assert np.max(e_half) < np.max(_errors(p1, q1, p_ref, q_ref)[0])  # it converges (0.85 %)
