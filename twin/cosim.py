@@ -27,6 +27,7 @@ storage + mechanical energy change (kinetic + potential) + work on the soil and 
 
 from __future__ import annotations
 
+import bisect
 import copy
 import math
 import time
@@ -329,13 +330,20 @@ class TipPlan:
                             for t in ts])
         self.tip = tip
         self.t0, self.t1 = tip.t_start, tip.t_end
-        self._spline = CubicSpline(ts, lengths, axis=0, bc_type="clamped")
-        self._dspline = self._spline.derivative()
+        spline = CubicSpline(ts, lengths, axis=0, bc_type="clamped")
+        # the pieces' polynomial coefficients, evaluated by hand every macro step (scipy's
+        # PPoly call costs ~7 us of argument handling per evaluation, this ~2 us)
+        self._knots = [float(k) for k in spline.x]
+        self._coef = np.ascontiguousarray(np.moveaxis(spline.c, 1, 0))  # (piece, power, 3)
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         tc = min(max(t, self.t0), self.t1)
-        vel = self._dspline(tc) if self.t0 <= t <= self.t1 else np.zeros(3)
-        return self._spline(tc), vel
+        i = min(max(bisect.bisect_right(self._knots, tc) - 1, 0), len(self._knots) - 2)
+        h = tc - self._knots[i]
+        c3, c2, c1, c0 = self._coef[i]
+        pos = ((c3 * h + c2) * h + c1) * h + c0
+        vel = (3.0 * c3 * h + 2.0 * c2) * h + c1 if self.t0 <= t <= self.t1 else np.zeros(3)
+        return pos, vel
 
     def tip_reference(self, t: float) -> np.ndarray:
         """Planned (x, z, bucket angle) at t."""
