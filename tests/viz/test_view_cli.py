@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import pytest
@@ -98,10 +99,17 @@ def test_default_output_beside_the_log_when_headless(tmp_path: Path, run_log: Pa
 def test_spawn_writes_a_file_and_opens_it(tmp_path: Path, run_log: Path,
                                           monkeypatch: pytest.MonkeyPatch) -> None:
     opened: list[Path] = []
-    monkeypatch.setattr("twin.viz.convert.open_viewer", opened.append)
+    temporary: list[bool] = []
+
+    def fake_viewer(rrd: Path, *, delete_after: bool = False) -> None:
+        opened.append(rrd)
+        temporary.append(delete_after)
+
+    monkeypatch.setattr("twin.viz.convert.open_viewer", fake_viewer)
     assert main(["view", str(run_log), "--spawn"]) == 0
     assert len(opened) == 1 and opened[0].suffix == ".rrd" and opened[0].is_file()
     assert opened[0].parent != run_log.parent  # a temporary file, not beside the log
+    assert temporary == [True]  # removed when the viewer closes
     opened[0].unlink()
     monkeypatch.setenv("DISPLAY", ":0")
     monkeypatch.delenv("CI")
@@ -109,7 +117,26 @@ def test_spawn_writes_a_file_and_opens_it(tmp_path: Path, run_log: Path,
     assert main(["view", str(run_log), "--rrd", str(out)]) == 0  # --rrd: no viewer
     assert len(opened) == 1 and out.is_file()
     assert main(["view", str(run_log), "--rrd", str(out), "--force", "--spawn"]) == 0
-    assert opened[-1] == out
+    assert opened[-1] == out and temporary[-1] is False  # the user's file stays
+
+
+def test_a_temporary_recording_is_removed_when_the_viewer_closes(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from twin.viz import convert
+
+    rrd = tmp_path / "temporary.rrd"
+    rrd.write_bytes(b"x")
+    seen = tmp_path / "seen"  # the stand-in viewer proves the file existed while it ran
+    monkeypatch.setattr(convert, "viewer_command", lambda: [
+        sys.executable, "-c",
+        f"import pathlib; pathlib.Path({str(seen)!r}).write_bytes("
+        f"pathlib.Path({str(rrd)!r}).read_bytes())", "--"])
+    convert.open_viewer(rrd, delete_after=True).wait(timeout=60)
+    assert seen.read_bytes() == b"x" and not rrd.exists()
+    kept = tmp_path / "kept.rrd"
+    kept.write_bytes(b"y")
+    convert.open_viewer(kept).wait(timeout=60)
+    assert kept.exists()
 
 
 def test_field_channels_beside_the_simulated_ones(tmp_path: Path, run_log: Path,

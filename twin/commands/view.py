@@ -79,5 +79,5 @@ def execute(args: argparse.Namespace) -> int:
     for note in contents.notes:
         print(f"twin view: note: {note}", file=sys.stderr)
     if spawn:
-        open_viewer(out)
+        open_viewer(out, delete_after=args.rrd is None)
     return 0

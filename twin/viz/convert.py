@@ -121,10 +121,21 @@ def viewer_command() -> list[str]:
     return [sys.executable, "-m", "rerun"]
 
 
-def open_viewer(rrd: Path) -> subprocess.Popen:
+#: run by a detached Python: the viewer, then the removal of its temporary recording
+_VIEW_THEN_DELETE = ("import os, subprocess, sys\n"
+                     "try:\n    subprocess.call(sys.argv[2:])\n"
+                     "finally:\n    os.unlink(sys.argv[1])\n")
+
+
+def open_viewer(rrd: Path, *, delete_after: bool = False) -> subprocess.Popen:
     """Open the Rerun viewer on a file, detached. The viewer also starts its own local
-    server, bound here to 127.0.0.1 (its default is all interfaces) on a free port."""
+    server, bound here to 127.0.0.1 (its default is all interfaces) on a free port.
+
+    ``delete_after``: the file is a temporary recording, removed when the viewer closes (it
+    reads the file as it goes, so it cannot be removed earlier)."""
     command = [*viewer_command(), "--bind", "127.0.0.1", "--new", str(rrd)]
+    if delete_after:
+        command = [sys.executable, "-c", _VIEW_THEN_DELETE, str(rrd), *command]
     try:
         return subprocess.Popen(command, start_new_session=True,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
