@@ -17,11 +17,15 @@ Solver: scipy ``least_squares`` (trust-region reflective, bounds from the parame
 on scaled variables ``z = value / typical``, Jacobian by forward differences (one replay
 per parameter; NOTES-libraries.md §2: Gauss-Newton converged where ipopt crawled).
 
-Uncertainty: from the Jacobian at the solution, ``cov = s^2 (J^T J)^-1`` with
-``s^2 = sum r^2 / (m - n)`` (m residuals, n parameters); the standard deviation of each
-estimate is the square root of its diagonal entry. It assumes independent residuals: with
-a model error that is correlated in time it is optimistic (the noise of the sample log is
-white, so there it holds).
+Uncertainty: residuals of a dynamic model are correlated in time, so the plain
+``s^2 (J^T J)^-1`` (independent residuals) is optimistic. The covariance is the sandwich
+``(J^T J)^-1 M (J^T J)^-1 m / (m - n)`` with the "meat" ``M`` from batch means of the
+scores ``g_t = J_t r_t`` (:func:`robust_covariance`; Newey & West 1987 with a rectangular
+kernel over blocks): each channel is cut into blocks ``BLOCK_FACTOR`` times the lags over
+which its residuals stay correlated (at least one sample, at most a tenth of the channel), so the
+correlation inside a block is counted and blocks are nearly independent. It cannot see a
+bias: errors in the replay's inputs (the measured pilots and port pressures are noisy) and
+a model that differs from the machine shift the estimate without showing in the spread.
 
 Figures: NRMSE (%) of swash angle and pump pressure by :func:`twin.analysis.compare.compare`
 before (the given parameter sets) and after (the estimates), offset 0 (the replay runs on
@@ -70,6 +74,9 @@ START_GAIN = 0.5
 #: a difference step whose sum of squares exceeds this many times the base point's is
 #: taken as a branch switch (see _Problem.jacobian)
 SWITCH_FACTOR = 4.0
+#: block length of the batch-means covariance, in residual correlation lengths (a block
+#: must hold the correlated run of residuals; ten lengths leave < 10 % of its pairs cut)
+BLOCK_FACTOR = 10
 
 
 def parse_names(text: str | Sequence[str]) -> list[str]:
@@ -173,6 +180,10 @@ class _Problem:
         self.switches = 0  # difference steps that landed on another branch
         self._last: tuple[np.ndarray, np.ndarray] | None = None
 
+    def channel_sizes(self) -> list[int]:
+        """Residuals per channel, in the order of the residual vector."""
+        return [len(t) for _, t, _, _ in self.channels.values()]
+
     def params(self, z: np.ndarray) -> dict[str, float]:
         return dict(zip(self.names, (z * self.typical).tolist(), strict=True))
 
@@ -214,6 +225,40 @@ class _Problem:
             jac[:, i] = (ri - r0) / h
         self._last = (z.copy(), r0)
         return jac
+
+
+def correlation_length(r: np.ndarray, threshold: float = 0.05) -> int:
+    """Samples until the autocorrelation of ``r`` first falls below ``threshold`` (>= 1)."""
+    x = r - r.mean()
+    c0 = float(x @ x)
+    if c0 <= 0.0:
+        return 1
+    n = x.size
+    spectrum = np.fft.rfft(x, 2 * n)  # autocorrelation by FFT: O(n log n) at every lag
+    acf = np.fft.irfft(spectrum * np.conj(spectrum))[:n] / c0
+    below = np.nonzero(acf < threshold)[0]
+    return int(below[0]) if below.size else n
+
+
+def robust_covariance(jac: np.ndarray, r: np.ndarray, sizes: Sequence[int]) -> np.ndarray:
+    """Covariance of least-squares estimates with residuals correlated in time (module
+    docstring): sandwich with a batch-means meat, channel by channel (``sizes``: the
+    residuals of each channel, consecutive in ``r`` and the rows of ``jac``)."""
+    m, n = jac.shape
+    bread = np.linalg.pinv(jac.T @ jac)
+    meat = np.zeros((n, n))
+    start = 0
+    for size in sizes:
+        rows = slice(start, start + size)
+        start += size
+        scores = jac[rows] * r[rows, None]
+        # lag 1 already uncorrelated (length 1): one-sample blocks, the classical estimate
+        lags = correlation_length(r[rows]) - 1
+        block = min(max(1, BLOCK_FACTOR * lags), max(1, size // 10))
+        edges = np.arange(0, size, block)
+        sums = np.add.reduceat(scores, edges, axis=0) if size else np.zeros((0, n))
+        meat += sums.T @ sums
+    return bread @ meat @ bread * m / max(m - n, 1)
 
 
 def _best_start(problem: _Problem, z0: np.ndarray, r0: np.ndarray, lower: np.ndarray,
@@ -265,9 +310,8 @@ def calibrate(log: FieldLog, names: Sequence[str], *, pump: PumpParams | None = 
                         jac=lambda z: problem.jacobian(z, lower, upper),
                         bounds=(lower, upper), method="trf", x_scale=1.0,
                         max_nfev=max_replays, xtol=XTOL, ftol=FTOL, gtol=1e-8)
-    m, n = sol.fun.size, len(names)
-    s2 = float(sol.fun @ sol.fun) / max(m - n, 1)
-    cov = s2 * np.linalg.pinv(sol.jac.T @ sol.jac)
+    m = sol.fun.size
+    cov = robust_covariance(sol.jac, sol.fun, problem.channel_sizes())
     sigma_z = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(sigma_z, sigma_z)
