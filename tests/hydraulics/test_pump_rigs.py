@@ -30,6 +30,13 @@ FC_POINTS = [(5.0, r) for r in table("table_7_2.csv")] + [(10.0, r) for r in
 # Known miss, measured and reported (not a weakened target): with the flow force of eq. 2.13
 # (69 deg jet, thesis §2.3) the model gives 26.74 bar at 4.2 mm / 5 l/min against the
 # measured 25.6 bar (1.14 bar off; the spring balance alone gives 26.51 bar, 0.91 off).
+# Not a modelling error found (issue #3): no spring switches near 4.2 mm (0.5, 3.3 mm);
+# the flow force is 0.23 bar there and its sign and size are what the 4.6-4.7 mm points
+# need (a 90 deg jet, i.e. none, leaves 4.2 mm 0.91 bar off and puts 4.7 mm 1.27 bar low;
+# 82 deg would just pass 4.2 mm with 4.7 mm 0.83 low: a fit, not physics). The measured
+# point sits 0.55 bar below the chord of its neighbours (4.1/4.3 mm) and 0.3 bar below
+# the same position at 10 l/min, while at a fixed position the spool balance does not
+# depend on the inlet flow; 0.9 bar is 0.04 mm of spool travel (21.4 bar/mm).
 DP_KNOWN_MISS = {(5.0, 4.2)}
 
 
@@ -164,7 +171,7 @@ def test_cvodes_and_radau_agree():
 # ---------------------------------------------------------------------------------------
 def test_rigs_registered():
     names = {spec.name for spec in registry.list_rigs()}
-    assert {"fc-steady", "fc-step", "pump-destroke", "pump-frequency"} <= names
+    assert {"fc-steady", "fc-step", "pump-destroke", "pump-frequency", "pump-standby"} <= names
     spec = registry.get_rig("fc-steady")
     assert spec.defaults()["q_in_lpm"] == 10.0 and spec.accepts_params_file()
     with pytest.raises(TwinInputError, match="unknown rig"):

@@ -8,7 +8,8 @@ time series, and the energy balance of the run (``energy_residual_pct`` = |input
 
 Bench elements the thesis does not size are stated here (``BENCH``) with a reason.
 
-Rigs: ``fc-steady``, ``fc-step``, ``pump-destroke``, ``pump-frequency`` (see their help).
+Rigs: ``fc-steady``, ``fc-step``, ``pump-destroke``, ``pump-frequency``, ``pump-standby``
+(see their help).
 For ``pump-valve-margin`` (valve engineer) use :func:`pump_with_outlet_node`, which returns
 the pump's states, derivatives, outlet-node equation and energy channels to embed in a
 circuit rig.
@@ -24,10 +25,17 @@ import numpy as np
 
 from twin.bench.integrate import OdeModel, Trajectory, integrate
 from twin.bench.registry import rig
+from twin.errors import TwinInputError
 from twin.fluid import Oil, load_oil
 from twin.hydraulics import components as c
-from twin.hydraulics.compensators import FlowCompensator
-from twin.hydraulics.pump import MVP60, PumpParams, load_pump
+from twin.hydraulics.compensators import FlowCompensator, crack_margin
+from twin.hydraulics.pump import (
+    MVP60,
+    PumpParams,
+    load_pump,
+    regulated_point,
+    standby_floor,
+)
 from twin.results import RigResult, TimeSeries
 from twin.units import BAR, DEG, LPM, MM, RPM
 
@@ -391,7 +399,6 @@ def pump_frequency(mode: str = "destroke", freq_hz: float = 1.0, speed_rpm: floa
     swash swing / 21 deg over the last period; ``delay_ms`` from the command edge of
     ``mode`` to the swash crossing the middle of its swing; ``phase_deg = -360 F delay``."""
     if mode not in ("destroke", "stroke"):
-        from twin.errors import TwinInputError
         raise TwinInputError(f"unknown mode {mode!r}", field="--mode",
                              expected="destroke or stroke")
     params, oil, bench = _pump_params(params_file), _oil(), BENCH
@@ -448,3 +455,71 @@ def pump_frequency(mode: str = "destroke", freq_hz: float = 1.0, speed_rpm: floa
                             "p_c": (traj.x["p_c"], "Pa"), "x_fc": (traj.x["x_fc"], "m"),
                             "q_out": (traj.y["q_out"], "m3/s")})
     return RigResult("pump-frequency", scalars, series, notes=[f"mode {mode}"])
+
+
+# ---------------------------------------------------------------------------------------
+# stand-by: outlet dead-headed, LS port vented (all spools centred)
+# ---------------------------------------------------------------------------------------
+def standby_run(params: PumpParams, oil: Oil, speed: float, t_end: float,
+                bench: Bench = BENCH) -> Trajectory:
+    """The full pump (FC + PC) from rest at full stroke, p_s = 0, its outlet closed by the
+    bench (hose + internal volume, relief VL2 only), the LS port at tank pressure: the
+    pump strokes down to the angle that feeds its own leakage and FC flow."""
+    pump = MVP60(params, oil)
+    nxp = pump.nx
+    x = ca.SX.sym("x", nxp + 1)
+    t = ca.SX.sym("t")
+    xp, p_s = x[:nxp], x[nxp]
+    q_relief = c.relief_flow(p_s, bench.vl2_setting, bench.relief_gain, oil,
+                             max_area=bench.relief_max_area)
+    vol = bench.pump_hose_volume + params.outlet_volume
+    dxp, dp_s, out, powers = pump_with_outlet_node(pump, xp, p_s, [0.0, speed, 0.0, 0.0],
+                                                   q_relief, vol, oil)
+    outputs = {"E_mech": pump.mechanical_energy(xp), "q_out": out["q_out"],
+               "dp_fc": out["dp_fc"]}
+    model = OdeModel([*pump.state_names, "p_s"], x, t, ca.vertcat(dxp, dp_s),
+                     np.r_[pump.state_scale, 10 * BAR], powers, outputs)
+    grid = np.linspace(0.0, t_end, int(t_end * 1000) + 1)
+    return integrate(model, np.r_[pump.x0(), 0.0], grid, max_step=2e-3)
+
+
+@rig("pump-standby", "stand-by of the MVP 60 with the outlet dead-headed and the LS port "
+     "vented (all spools centred): pressure, swash angle, and the bounds from the model's "
+     "own equations (the swash-map floor, the FC crack margin, the margin at load)",
+     params={"speed-rpm": (float, 1000.0, "shaft speed, r/min"),
+             "t-end-s": (float, 8.0, "simulated time, s (the last second is averaged)"),
+             "p-ls-bar": (float, 100.0, "LS pressure of the regulating point compared, bar")})
+def pump_standby(speed_rpm: float = 1000.0, t_end_s: float = 8.0, p_ls_bar: float = 100.0,
+                 params_file: str | None = None) -> RigResult:
+    """``standby_bar``: mean outlet pressure over the last second of the run (``_ptp`` its
+    swing); ``standby_static_bar``: the same from :func:`regulated_point` (rates zero);
+    ``floor_bar``: :func:`standby_floor`, below which no FC setting can go;
+    ``margin_at_load_bar``: P - LS while regulating at ``p_ls_bar``."""
+    if t_end_s < 2.0:
+        raise TwinInputError(f"t-end-s = {t_end_s}", field="--t-end-s", expected=">= 2")
+    params, oil = _pump_params(params_file), _oil()
+    speed = speed_rpm * RPM
+    traj = standby_run(params, oil, speed, t_end_s)
+    last = traj.t >= t_end_s - 1.0
+    p_s = traj.x["p_s"][last]
+    still = regulated_point(params, oil, speed)
+    loaded = regulated_point(params, oil, speed, p_ls_bar * BAR)
+    scalars = {
+        "standby_bar": float(np.mean(p_s)) / BAR,
+        "standby_ptp_bar": float(np.ptp(p_s)) / BAR,
+        "standby_min_bar": float(np.min(p_s)) / BAR,
+        "swash_deg": float(np.mean(traj.x["alpha"][last])) / DEG,
+        "p_c_bar": float(np.mean(traj.x["p_c"][last])) / BAR,
+        "x_fc_mm": float(np.mean(traj.x["x_fc"][last])) / MM,
+        "standby_static_bar": still.p_s / BAR,
+        "swash_static_deg": still.alpha / DEG,
+        "x_fc_static_mm": still.x_fc / MM,
+        "floor_bar": standby_floor(params.swash, speed) / BAR,
+        "crack_margin_bar": crack_margin(params.fc) / BAR,
+        "margin_at_load_bar": loaded.dp_fc / BAR,
+        "speed_rpm": speed_rpm,
+        **energy_balance(traj),
+    }
+    series = _series(traj, {"p_s": (traj.x["p_s"], "Pa"), "p_c": (traj.x["p_c"], "Pa"),
+                            "alpha": (traj.x["alpha"], "rad"), "x_fc": (traj.x["x_fc"], "m")})
+    return RigResult("pump-standby", scalars, series)

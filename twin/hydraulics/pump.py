@@ -59,6 +59,14 @@ keeps the energy balance exact. The balance being neutral in alpha (the same H a
 intermediate angle, §7.2), the angle is set by the flow-compensator loop, as in the pump.
 
 Displacement (eq. 2.7): piston stroke ∝ tan(alpha), ``D = D_max tan(alpha)/tan(alpha_max)``.
+
+Steady regulation (issue #3)
+----------------------------
+:func:`regulated_point` solves the same equations with every rate zero (stand-by with
+the LS vented, or regulation at an LS pressure); :func:`standby_floor` is the lowest
+outlet pressure at which the control piston, fed from the outlet only, can hold the
+plate (p_c = H(p_s, n) <= p_s). At stand-by the FC must open further than at load
+(H/p_s is ~0.82 at 18 bar, ~0.3 at 118 bar), so stand-by > margin at load > crack margin.
 """
 
 from __future__ import annotations
@@ -447,3 +455,119 @@ def pump_rhs(x_pump, p_s, p_ls, speed_rad_s, params: PumpParams, oil: Oil):
     """Functional form: ``(dx_pump, q_out)`` of :class:`MVP60` (full regulator, p_t = 0)."""
     dx, out = MVP60(params, oil).derivatives(x_pump, [p_s, p_ls, speed_rad_s, 0.0, 0.0])
     return dx, out["q_out"]
+
+
+# ---------------------------------------------------------------------------------------
+# steady regulation: the model's own equations with every rate set to zero
+# ---------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class RegulatedPoint:
+    """Steady state of the regulating pump (SI; pressures gauge, Pa)."""
+
+    p_s: float  # outlet pressure
+    p_ls: float  # pressure at the LS port
+    p_lsc: float  # FC spring chamber behind S2
+    x_fc: float  # FC spool travel (m)
+    p_c: float  # control-piston pressure (= p_i: no flow into the chamber at rest)
+    alpha: float  # swash angle delivering the pump's own consumption, no load flow (rad)
+    q_consumed: float  # leakage orifice 13 + FC metering/leak flow to the case (m³/s)
+    on_floor: bool  # True: the FC is set below the floor; p_s = the stand-by floor, the
+    #                 spool past its drain edge, p_c = p_s
+
+    @property
+    def dp_fc(self) -> float:
+        """P - LS across the flow compensator (Pa), as the ``dp_fc`` output."""
+        return self.p_s - self.p_lsc
+
+
+def standby_floor(swash: SwashPlate, speed: float) -> float:
+    """Lowest outlet pressure (Pa) at which the control piston can hold the plate off its
+    stops: the smallest p_s with H(p_s, n) <= p_s (eq. 2.16 on the Table 7.6 map).
+
+    Why it is a floor: the control chamber is fed only from the outlet, through the FC
+    metering edge (and drained through its drain edge), so p_c <= p_s; the plate holds an
+    intermediate angle only at p_c = H(p_s, n). With H = g K p_s + e (g K < 1, e > 0) the
+    floor is e / (1 - g K) on the map segment that contains it. It depends on the swash
+    map alone, not on the FC setting, the leakage or the control-piston size.
+    """
+    def excess(p_s: float) -> float:
+        return float(swash.hold_pressure(p_s, speed)) - p_s
+
+    hi = 1e5
+    while excess(hi) > 0.0:  # H has slope < 1: the crossing is a few tens of bar up
+        hi *= 2.0
+    return _root(excess, 0.0, hi)
+
+
+def _root(f, lo: float, hi: float) -> float:
+    from scipy.optimize import brentq  # local: the dynamic model never needs SciPy
+
+    return float(brentq(f, lo, hi, xtol=1e-9 * max(abs(hi), 1e-9), rtol=1e-12))
+
+
+def _ls_chamber_pressure(fc: FlowCompensator, p_ls: float, p_t: float, oil: Oil) -> float:
+    """p_lsc at rest: the flow in through S2 equals the annular leak of the LS land."""
+    if p_ls <= p_t:
+        return p_ls
+
+    def net(p_lsc: float) -> float:
+        r = fc.evaluate(0.0, 0.0, 0.0, p_ls, p_lsc, 0.0, p_t, oil)
+        return float(r["q_ls"] - (r["q_t"] - r["q_drain"]))
+
+    return _root(net, p_t, p_ls)
+
+
+def _travel_past_drain(fc_eval, fc: FlowCompensator, p_s: float) -> float:
+    """Spool travel (m) on the floor: drain edge closed (p_i = p_s), springs + flow force
+    balance the pressure beyond it, or the spool rests on its stroke stop."""
+    def force(x: float) -> float:
+        return float(fc_eval(x, p_s)["a"])
+
+    x_lo = fc.drain_underlap
+    return fc.stroke if force(fc.stroke) > 0.0 else _root(force, x_lo, fc.stroke)
+
+
+def regulated_point(params: PumpParams, oil: Oil, speed: float, p_ls: float = 0.0,
+                    p_t: float = 0.0) -> RegulatedPoint:
+    """Steady regulation at LS pressure ``p_ls`` (Pa; stand-by: 0, all spools centred and
+    the LS line vented) and shaft speed ``speed`` (rad/s), from the equations of
+    :class:`MVP60` with every rate zero:
+
+    1. swash plate off its stops: p_c = H(p_s, n) (eq. 2.16), whatever the angle;
+    2. PC at rest (p_s far below its 250 bar setting), no flow into the control chamber:
+       p_c = p_i;
+    3. Ch (I) (eq. 2.9 at rest): metering edge 8 + land leakage in = drain edge 9 out,
+       which fixes the spool travel x for a given p_s;
+    4. FC spool (eq. 2.12 at rest): A (p_s - p_lsc) = springs + flow forces (eq. 2.13),
+       which fixes p_s.
+
+    The angle then follows from q_ideal = leakage orifice 13 + FC consumption (eq. 2.7).
+    Nothing here depends on the leak orifice, the control-piston area or the lever arm:
+    they set the angle and the dynamics, not the pressures.
+    """
+    fc, sw = params.fc, params.swash
+    p_lsc = _ls_chamber_pressure(fc, p_ls, p_t, oil)
+
+    def fc_eval(x: float, p_s: float) -> dict:
+        return fc.evaluate(x, 0.0, p_s, p_ls, p_lsc, float(sw.hold_pressure(p_s, speed)),
+                           p_t, oil)
+
+    def travel(p_s: float) -> float:
+        return _root(lambda x: float(fc_eval(x, p_s)["q_i"]), 0.0, fc.stroke)
+
+    floor = standby_floor(sw, speed)
+    lo = max(floor, p_lsc) * (1.0 + 1e-7) + 1.0
+    def force(p_s: float) -> float:
+        return float(fc_eval(travel(p_s), p_s)["a"])
+
+    on_floor = force(lo) > 0.0  # even at the floor the spool is pushed past its drain edge
+    p_s = floor if on_floor else _root(force, lo, lo + 100e5)
+    x = _travel_past_drain(fc_eval, fc, p_s) if on_floor else travel(p_s)
+    p_c = float(sw.hold_pressure(p_s, speed))
+    r = fc_eval(x, p_s)
+    q_leak = float(c.orifice_flow(params.leak_area, p_s - p_t, oil, params.cd_max))
+    q_used = q_leak + float(r["q_p"])
+    disp = q_used / speed
+    alpha = float(np.arctan(disp / sw.d_max * np.tan(sw.alpha_max)))
+    return RegulatedPoint(p_s=p_s, p_ls=p_ls, p_lsc=p_lsc, x_fc=x, p_c=p_c, alpha=alpha,
+                          q_consumed=q_used, on_floor=on_floor)
