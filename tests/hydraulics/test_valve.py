@@ -132,3 +132,12 @@ def test_bad_parameter_files_are_refused(tmp_path):
         msg = err.value.one_line()
         assert str(path) in msg and field in msg and words in msg, (name, msg)
         assert "\n" not in msg
+
+
+def test_check_seating_volume_from_the_area_table():
+    # (A_c / a_o) * trapezoid of the Fig. 3.23 table over the full 0-3.85 mm stroke
+    x = np.array([0.0, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 3.85]) * MM
+    a = np.array([0.0, 0.0, 1.5, 4.0, 8.0, 30.0, 62.0, 85.0]) * MM**2
+    expected = VP.comp_area / VP.comp_orifice_area * np.trapezoid(a, x)
+    assert v.check_seating_volume(VP, 3.85 * MM) == pytest.approx(expected, rel=0.01)
+    assert v.check_seating_volume(VP, 0.9 * MM) == 0.0  # notches still overlapped

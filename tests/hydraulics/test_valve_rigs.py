@@ -91,9 +91,16 @@ def test_pump_valve_margin_while_regulating(margin):
 
 
 @pytest.mark.xfail(strict=True, reason="stand-by is set by the MVP 60 flow compensator: the "
-                   "pump model stands by at 18.5 bar, Table 3.1 says 14 bar")
+                   "pump model stands by at 18.5 bar, Table 3.1 says 14 bar; "
+                   "tests/hydraulics/test_standby.py shows 14 bar is incompatible with the "
+                   "17 bar margin of the pump tests")
 def test_standby_pressure_as_data_sheet(margin):
-    """Table 3.1: stand-by pressure 14 bar with all spools centred (within 1.5 bar)."""
+    """Table 3.1: stand-by pressure 14 bar with all spools centred (within 1.5 bar).
+
+    Kept as the issue states it. Table 3.1 is the DPX 100's data sheet: its 14 bar is the
+    condition the valve's nominal flow is rated at. This pump set to a 17 bar margin stands
+    by at 18.47 bar (1000 r/min), and its swash map puts a floor of 15.0 bar under any
+    stand-by at 1500 r/min (test_standby.py)."""
     assert margin.scalars["standby_bar"] == pytest.approx(14.0, abs=1.5)
 
 
@@ -114,6 +121,29 @@ def test_pressure_peak_closes_the_piston_check():
     assert abs(s["energy_closure"]) < 0.01
 
 
+@pytest.mark.parametrize("p_peak_bar", [230.0, 300.0])
+def test_piston_check_backflow_volume_is_set_by_the_sensing_orifice(p_peak_bar):
+    """§3.3.4: the volume that flows back from the port while the group seats, in cm3.
+
+    Bound (valve.check_seating_volume): the quasi-static group moves only as fast as its
+    opening chamber empties through the sensing orifices (a_o = 0.19 mm2, Table 3.3 el.
+    14 + 24) under the same p_B - p_I that drives the reverse flow through the notches
+    (Fig. 3.23, up to 85 mm2), so V = (A_c / a_o) * integral a_c dx = 49.1 cm3 from the
+    3.83 mm the compensator holds before the peak, whatever the peak's rise rate. That is
+    the turbulent upper limit (the notches' Cd falls below the orifice's at small dp): V
+    must lie within [0.8, 1.02] of it, and the 230 and 300 bar peaks (650 and 1000 bar/s)
+    must give the 250 bar volume within 5 %. A swept-volume-sized backflow (0.59 cm3) is
+    not what this group does: it would need the opening chamber to empty unthrottled.
+    """
+    ref = run_rig("dpx-single", test="peak").scalars["backflow_while_closing_cm3"]
+    s = run_rig("dpx-single", test="peak", p_peak_bar=p_peak_bar).scalars
+    v, bound = s["backflow_while_closing_cm3"], s["backflow_damped_check_cm3"]
+    assert bound == pytest.approx(49.1, abs=0.5)
+    assert 0.8 * bound <= v <= 1.02 * bound
+    assert v == pytest.approx(ref, rel=0.05)
+    assert s["x_comp_at_peak_mm"] < 0.05 and s["backflow_at_peak_lpm"] == 0.0
+
+
 def test_ls_ball_valve_raises_ls_to_the_intermediate_pressure():
     """§6.5.1 test 3: closing the LS line lifts the LS pressure to the section's
     intermediate pressure; the bleed flow then goes to the port; all returns after."""
@@ -125,6 +155,25 @@ def test_ls_ball_valve_raises_ls_to_the_intermediate_pressure():
     assert s["p_ls_closed_bar"] == pytest.approx(p_int, abs=0.5)
     assert s["q_port_closed_lpm"] > s["q_port_before_lpm"]
     assert s["q_port_after_lpm"] == pytest.approx(s["q_port_before_lpm"], rel=1e-3)
+    # "the piston check would return to its home position" (§6.5.1 test 3): with the LS
+    # drained the bridge exceeds the LS pressure and the piston bears on the compensator;
+    # with the LS at the intermediate pressure (above the bridge) it is home, no force
+    assert s["f_piston_before_N"] > 10.0
+    assert s["f_piston_closed_N"] == 0.0
+
+
+@pytest.mark.xfail(strict=True, reason="with the LS line blocked the compensator's opening "
+                   "force A (p_I - p_LS) falls to zero and nothing in Table 3.3 closes it: it "
+                   "stays at 3.83 mm. The notch flow force (eq. 2.13, 69 deg) would close it "
+                   "(3.83 -> 1.01 mm in 0.45 s) but latches the pump at its cut-off on the "
+                   "0.38 mm machine LS drain; see the module docstring of twin.hydraulics.valve")
+def test_ls_ball_valve_closes_the_compensator():
+    """§6.5.1 test 3: the LS pressure rise "would cause the Pressure Compensator to close to
+    adjust its pressure according to the pump pressure": while the ball valve is shut the
+    compensator leaves its full stroke toward its seat (below 2.5 mm, where Fig. 3.23's
+    area is under 10 % of full)."""
+    s = run_rig("dpx-single", test="ls").scalars
+    assert s["x_comp_closed_mm"] < 2.5
 
 
 @pytest.mark.parametrize("rig, kw", [("dpx-single", {"test": "ramp"}), ("dpx-dual", {})])

@@ -37,7 +37,7 @@ from twin.hydraulics.circuit import (
     energy_balance,
     simulate_reference,
 )
-from twin.hydraulics.valve import load_dpx100
+from twin.hydraulics.valve import check_seating_volume, load_dpx100
 from twin.results import RigResult, TimeSeries
 from twin.units import BAR, LPM, MM, RPM
 
@@ -139,7 +139,8 @@ def dpx_single(test: str = "ramp", port: str = "A", q_in_lpm: float = 40.0,
     ts = _series(c, traj, {
         "s1.x_spool": "m", "s1.x_comp": "m", "p_supply": "Pa", "s1.p_int": "Pa",
         "s1.p_bridge": "Pa", "p_ls": "Pa", "s1.p_a": "Pa", "s1.p_b": "Pa",
-        "s1.q_port_a": "m3/s", "s1.q_port_b": "m3/s", "s1.q_meter_in": "m3/s"})
+        "s1.q_port_a": "m3/s", "s1.q_port_b": "m3/s", "s1.q_meter_in": "m3/s",
+        "s1.f_piston": "N"})
     y = {k: ts[k] for k in ts}
     t = traj.t
     q_port = y[f"s1_q_port_{port.lower()}"]
@@ -156,9 +157,13 @@ def dpx_single(test: str = "ramp", port: str = "A", q_in_lpm: float = 40.0,
             "p_bridge_peak_bar": float(np.max(y["s1_p_bridge"][window])) / BAR,
             "p_supply_at_peak_bar": float(np.mean(y["p_supply"][plateau])) / BAR,
             "x_comp_at_peak_mm": float(np.max(y["s1_x_comp"][plateau])) / MM,
-            # while the group travels 3.7 mm to its seat (~50 ms through the 0.5 + 1 mm
-            # orifices) oil flows back from the bridge to the inlet; once seated, none
+            # while the group travels to its seat (its opening chamber empties through the
+            # 0.5 + 1 mm orifices) oil flows back from the bridge to the inlet; once seated,
+            # none. valve.check_seating_volume is the same volume from the orifice laws
             "backflow_while_closing_cm3": float(np.trapezoid(back, t[window])) * 1e6,
+            "backflow_damped_check_cm3": check_seating_volume(
+                c.valve, float(np.mean(y["s1_x_comp"][(t > t0 + 2.5) & (t < t0 + 3.0)])))
+            * 1e6,
             "backflow_at_peak_lpm": float(np.mean(np.clip(-y["s1_q_meter_in"][plateau], 0.0,
                                                           None))) / LPM,
             "q_port_at_peak_lpm": float(np.mean(q_port[plateau])) / LPM,
@@ -170,6 +175,9 @@ def dpx_single(test: str = "ramp", port: str = "A", q_in_lpm: float = 40.0,
         scalars.update({
             "p_ls_closed_bar": float(np.mean(y["p_ls"][closed])) / BAR,
             "x_comp_closed_mm": float(np.mean(y["s1_x_comp"][closed])) / MM,
+            "f_piston_before_N": float(np.mean(y["s1_f_piston"][(t > t0 + 2.5)
+                                                                 & (t < t0 + 3.0)])),
+            "f_piston_closed_N": float(np.mean(y["s1_f_piston"][closed])),
             "q_port_closed_lpm": float(np.mean(q_port[closed])) / LPM,
             "q_port_before_lpm": float(np.mean(q_port[(t > t0 + 2.5) & (t < t0 + 3.0)])) / LPM,
             "q_port_after_lpm": float(np.mean(q_port[(t > t0 + 5.0) & (t < t0 + 6.0)])) / LPM,

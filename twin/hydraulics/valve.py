@@ -31,7 +31,24 @@ One working section (thesis §3.3-3.5, Fig. 3.26) is modelled as
   closed with ``A_p (p_B - p_LS) - F_spring20`` (an 18 g piston with millimetres of travel
   follows within milliseconds). With equal 14 mm diameters the group closes as soon as the
   bridge pressure exceeds the intermediate pressure, so a port pressure above the inlet
-  (the 250 bar peak of §6.5.1) cannot flow back to the pump.
+  (the 250 bar peak of §6.5.1) cannot flow back to the pump once the group is seated.
+  While it seats, the reverse flow through the notches and the oil leaving the opening
+  chamber through the sensing orifices share the same ``p_B - p_I``, so the volume let
+  back is fixed by geometry, ``(A_c / a_o) * integral a_c dx`` (:func:`check_seating_volume`,
+  ~49 cm3 from full stroke; measured 45 cm3 in ``dpx-single --test peak`` for 230-300 bar
+  peaks), not by the 0.59 cm3 the group sweeps.
+* **LS ball-valve test** (§6.5.1 test 3): with the LS line blocked the LS pressure rises to
+  the intermediate pressure, the piston check goes home, and the compensator's opening
+  force ``A_c (p_I - p_LS)`` falls to zero: it stays where it was (full stroke), where the
+  thesis says it closes. No Table 3.3 element closes it. The steady flow force of eq. 2.13
+  on the notches (69 deg, as for the main spool) would (measured: 3.83 -> 1.01 mm in
+  0.45 s, port flow 37 -> 0.2 l/min, LS 203 bar), but it also closes a dominant section
+  whose LS drain is small: on the 0.38 mm machine drain the sphere's drop (0.13 % of p_LS,
+  ~2 N on the compensator at 100 bar) is below the ~4 N flow force of the open notches and
+  the pump latches at its cut-off (margin 0.4 bar); with the 0.75 mm bench bleed the
+  dominant section still throttles (load independence 19 % instead of < 5 %). The real
+  valve's notches are presumably flow-force compensated; without their geometry the flow
+  force is left out (test_ls_ball_valve_closes_the_compensator is a strict xfail).
 * **LS selector sphere** (element 16, 2 mm restriction): quasi-static check from I to the LS
   gallery; the highest intermediate pressure reaches the pump (the 1.15 g sphere moves in
   well under a millisecond).
@@ -443,6 +460,27 @@ def section_flows(s: SectionState, bc: SectionBoundary, pilot, vp: ValveParams,
         losses=losses,
         internals=internals,
     )
+
+
+def check_seating_volume(vp: ValveParams, x_open: float) -> float:
+    """Volume (m^3) that flows back through the compensator notches while the piston check
+    seats the group from ``x_open`` (m), port above inlet (§3.3.4, Fig. 3.8).
+
+    The group is quasi-static: the piston pushes with ``A (p_B - p_LS)``, the opening chamber
+    with ``A (p_oc - p_LS)``, so ``p_oc - p_I = p_B - p_I = dp``. The group moves only as
+    fast as its opening chamber empties through the sensing orifices (elements 14 + 24),
+    ``v = Cd a_o sqrt(2 dp / rho) / A``, while the reverse flow passes the notches,
+    ``Q = Cd a_c(x) sqrt(2 dp / rho)`` (eq. 2.10). Both scale with ``sqrt(dp)``, so
+    ``dV/dx = A a_c(x) / a_o`` and ``V = (A / a_o) * integral_0^x_open a_c dx`` whatever the
+    rise of the port pressure (turbulent limit, equal Cd). With Fig. 3.23 from full stroke
+    that is ~50 cm3, ~84 times the 0.59 cm3 the group sweeps: the 0.5 mm orifice that damps
+    the compensator (§3.4.2) also sets how much oil the check lets back while it seats.
+    """
+    xs = [x_open * i / 2000 for i in range(2001)]
+    areas = [float(vp.comp_curve(x)) for x in xs]
+    integral = sum(0.5 * (a0 + a1) * (x1 - x0)
+                   for a0, a1, x0, x1 in zip(areas, areas[1:], xs, xs[1:], strict=False))
+    return vp.comp_area / vp.comp_orifice_area * integral
 
 
 def main_relief_flow(p_in, p_tank, vp: ValveParams):
