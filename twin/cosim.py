@@ -297,7 +297,9 @@ def make_operator(machine: Machine, circuit: Circuit, sc: Scenario, file: str | 
     frac_max = min(1.0, op.pilot_max_bar * 1e5 / circuit.valve.spool_full_stroke_pilot)
     return TrackingOperator(funcs, plan, [gain] * len(funcs),
                             [cp[c].area_head for c in funcs], [cp[c].area_rod for c in funcs],
-                            op.feedback_gain_1_s, frac_max)
+                            op.feedback_gain_1_s, frac_max,
+                            hand_time_constant=op.hand_time_constant_s,
+                            anticipation_s=op.anticipation_s)
 
 
 def _clamped_plan(traj: QuinticTrajectory) -> Callable[[float], tuple[np.ndarray, np.ndarray]]:

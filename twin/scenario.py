@@ -120,6 +120,10 @@ class OperatorSpec(_Strict):
     via: list[ViaPoint] = []
     feedback_gain_1_s: Annotated[float, Field(ge=0)] = 4.0
     pilot_max_bar: Annotated[float, Field(gt=0, le=60)] = 50.0
+    # the operator's hand (neuromuscular) lag on the lever and how far ahead he reads the
+    # planned speed (twin.motion.operator.TrackingOperator); trajectory operators only
+    hand_time_constant_s: Annotated[float, Field(ge=0, le=1)] = 0.08
+    anticipation_s: Annotated[float, Field(ge=0, le=1)] = 0.0
 
     @model_validator(mode="after")
     def _consistent(self) -> OperatorSpec:

@@ -24,4 +24,4 @@ def test_tip_follows_the_quintic_in_free_air_within_5_cm_rms():
     _, summary = simulate(model, on_sample=sample)
     rms = float(np.sqrt(np.mean(np.square(errors))))
     assert summary.figures["t_end_s"] > 18.4
-    assert rms < 0.05  # m RMS (measured 0.049 m; peak 0.10 m in the lift-to-dump segment)
+    assert rms < 0.05  # m RMS (measured 0.0459 m with the 0.12 s hand lag and anticipation)

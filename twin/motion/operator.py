@@ -114,13 +114,21 @@ class TrackingOperator:
     The integral term removes the steady lag that the feedforward leaves where the valve's
     real flow differs from its nominal flow gain (overrunning loads metered out, flow
     sharing under saturation), as an operator's eye-hand loop does.
+
+    The lever follows the command through the hand (neuromuscular) lag ``hand_time_constant``
+    (s), T_N of McRuer's operator Y_p = K e^(-tau s) / (T_N s + 1): the correction is
+    attenuated at the boom's 2-3 Hz oil-column mode (|1 / (j w T_N + 1)| = 0.47 at 2.5 Hz
+    for 0.12 s). The feedforward is the planned speed read ``anticipation_s`` (s) ahead: the
+    operator knows the motion he wants and leads it by his own hand lag (precognitive
+    control), so the lag does not make the planned motion late.
     """
 
     def __init__(self, functions: Sequence[str], plan: LengthPlan, gains: Sequence[FlowGain],
                  area_head: Sequence[float], area_rod: Sequence[float],
                  feedback_gain_1_s: float, max_fraction: float = 1.0,
                  v_deadband: float = 2e-3, integral_gain_1_s2: float | None = None,
-                 integral_limit: float = 0.05, hand_time_constant: float = 0.08) -> None:
+                 integral_limit: float = 0.05, hand_time_constant: float = 0.08,
+                 anticipation_s: float = 0.0) -> None:
         self.functions = tuple(functions)
         self.plan = plan
         self.gains = tuple(gains)
@@ -132,9 +140,10 @@ class TrackingOperator:
         # default integral gain k^2/4: the PI loop critically damped on a pure integrator
         self.ki = 0.25 * self.k ** 2 if integral_gain_1_s2 is None else float(integral_gain_1_s2)
         self.integral_limit = float(integral_limit)  # m s: anti wind-up
-        # s: the operator's hand moves the lever with a lag (bandwidth ~2 Hz); without it
-        # the correction flips the spool faster than the boom's oil column can follow
+        # s: the operator's hand moves the lever with a lag; without it the correction
+        # flips the spool faster than the boom's oil column can follow
         self.hand_tau = float(hand_time_constant)
+        self.anticipation = float(anticipation_s)  # s: feedforward read ahead on the plan
 
     def new_state(self) -> TrackingState:
         return TrackingState(np.zeros(len(self.functions)))
@@ -142,6 +151,8 @@ class TrackingOperator:
     def command(self, t: float, lengths: np.ndarray, speeds: np.ndarray,
                 state: TrackingState | None = None) -> np.ndarray:
         l_ref, v_ref = self.plan(t)
+        if self.anticipation > 0.0:  # the planned speed a moment ahead, the lengths now
+            v_ref = self.plan(t + self.anticipation)[1]
         err = l_ref - lengths
         v_cmd = v_ref + self.k * err
         if state is not None:
@@ -160,10 +171,10 @@ class TrackingOperator:
             frac = self.gains[i].stroke_fraction(q)
             out[i] = np.sign(v) * min(frac, self.max_fraction)
         if state is not None and self.hand_tau > 0.0:
+            # forward Euler of T_N dx/dt = u - x (dt << T_N at the 1 ms macro step)
             if state.lever is None:
                 state.lever = out.copy()
             else:
                 state.lever = state.lever + min(dt / self.hand_tau, 1.0) * (out - state.lever)
             return state.lever.copy()
         return out
-
