@@ -17,19 +17,30 @@ find in it):
   ``twin.run_end`` written on close: ``status`` (``complete``, ``interrupted`` or
   ``failed: <error>``), ``t_end_s``, ``messages``. A log without it was killed.
 
+Cost: at 1 kHz the log is written for every simulated millisecond, so messages are not
+protobuf objects: every twin topic is a fixed list of doubles (:func:`twin.io.schemas.
+wire_format`), its messages are queued as rows of numbers and encoded a batch at a time
+with numpy into MCAP records (:mod:`twin.io.mcap_stream`); :meth:`RunLogWriter.group`
+writes several topics per call. The bytes are those that protobuf's ``SerializeToString``
+and ``mcap.writer.Writer.add_message`` gave (``tests/io/test_log_encoding.py``).
+``tools/bench_log_speed.py`` measured, CPU per simulated millisecond, the recorder and this
+writer at 47 us against 213 us for the protobuf-object path on the Table 7.10 cycle (53
+against 224 us on the clay dig cycle); this writer alone on the demo topics, one topic per
+call, 31 us against 101 us (zstd takes ~7 us of either). ``/tf`` (strings, nested messages)
+still goes through protobuf: a fresh message only when its frame names change, since
+strings assigned to a protobuf (upb) message stay in its arena until the message dies.
+
 Bounded memory and crash safety: messages go into zstd-compressed, indexed chunks of
 ``chunk_size`` bytes (256 KiB uncompressed by default, 0.15 s of the demo machine topics at
 1 kHz); a chunk is handed to the operating system as soon as it is full (the file is
-unbuffered), so a killed process (SIGKILL, a crash) loses at most the chunk being filled;
+unbuffered; the queued rows go into the chunk as soon as they would fill it), so a killed
+process (SIGKILL, a crash) loses at most the chunk being filled;
 :func:`twin.io.reader.RunLog.open` with ``recover=True`` reads such a file up to its last
 complete chunk (the Go ``mcap`` CLI's ``recover`` command is meant for the same; not tried
 here). Only the chunk index kept for the summary grows with the run:
-``tools/bench_log_memory.py`` measured a peak RSS of 50 MB for 60 s and 55 MB for 600 s at 1
-kHz. Messages are reused (one preallocated protobuf message per topic) except where that
-would grow memory: strings and arrays assigned to a protobuf (upb) message stay in its arena
-until the message is dropped, so ``/tf`` gets a fresh message only when its frame names
-change and array topics one per sample. Leaving the ``with`` block by an exception (Ctrl-C
-included) still finishes the file, with ``status`` telling why.
+``tools/bench_log_memory.py`` measured a peak RSS of 50 MB for 60 s and 56 MB for 600 s at 1
+kHz (50 and 55 MB with the protobuf-object writer). Leaving the ``with`` block by an
+exception (Ctrl-C included) still finishes the file, with ``status`` telling why.
 """
 
 from __future__ import annotations
@@ -38,20 +49,29 @@ import io
 import json
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
 from typing import Any
 
+import numpy as np
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
-from mcap.writer import CompressionType, Writer
 
 from twin import __version__
 from twin.errors import TwinInputError
-from twin.io.schemas import Field, TopicSpec, compile_topic, descriptor_set_of
+from twin.io.mcap_stream import FixedRecords, McapStream, message_record
+from twin.io.schemas import (
+    Field,
+    TopicSpec,
+    WireFormat,
+    compile_topic,
+    descriptor_set_of,
+    wire_format,
+)
 from twin.io.topics import TF
 
-__all__ = ["LOG_FORMAT", "Field", "RunLogWriter", "TopicSpec", "Transform", "git_revision"]
+__all__ = ["LOG_FORMAT", "Field", "RunLogWriter", "TopicGroup", "TopicSpec", "Transform",
+           "git_revision"]
 
 #: value of the ``twin_log`` channel metadata and of ``log_format`` in the metadata record
 LOG_FORMAT = "1"
@@ -62,17 +82,15 @@ DEFAULT_CHUNK_SIZE = 256 * 1024
 #: (parent frame, child frame, translation xyz in m, rotation quaternion xyzw)
 Transform = tuple[str, str, Sequence[float], Sequence[float]]
 
-_COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
-                "none": CompressionType.NONE}
+#: compression option -> chunk compression name in the MCAP file
+_COMPRESSION = {"zstd": "zstd", "lz4": "lz4", "none": ""}
 
 
 class _UnbufferedFile:
     """Binary file whose every ``write`` reaches the operating system at once.
 
     The MCAP writer writes a whole chunk per call, so this costs nothing and means a
-    killed process leaves every completed chunk on disk. (An ``io.RawIOBase`` would be
-    wrapped in a buffer by ``mcap.writer.Writer``; this class is deliberately not one.)
-    """
+    killed process leaves every completed chunk on disk."""
 
     def __init__(self, path: Path) -> None:
         try:
@@ -98,18 +116,40 @@ class _UnbufferedFile:
         self._raw.close()
 
 
-@dataclass
-class _Slot:
-    """A topic ready to write: channel, preallocated message, field names."""
+#: pending rows of one topic (or group) at most before the batch goes into the chunk
+BATCH_ROWS = 1024
 
-    channel_id: int
-    message_class: type
-    message: Any
-    names: tuple[str, ...]
-    repeated: tuple[bool, ...]
-    sizes: tuple[int | None, ...]
-    any_repeated: bool
-    count: int = 0
+
+@dataclass(frozen=True, eq=False)  # hashed by identity: a C-level dict lookup per write
+class TopicGroup:
+    """Topics written together, one message each per :meth:`RunLogWriter.write` call with
+    the group as topic: the values are the topics' values one after the other, the messages
+    follow each other in the log as if written one by one, in this order. One call instead
+    of one per topic: cheaper when a sample fills many topics (from
+    :meth:`RunLogWriter.group`; every topic a scalar one)."""
+
+    topics: tuple[str, ...]
+
+
+@dataclass(slots=True)
+class _Slot:
+    """A topic or group ready to write, and its rows not yet in the chunk.
+
+    Scalar topics and groups keep their pending values in ``rows`` (one row per write,
+    copied at ``write``: the caller may reuse its buffer) and become records a batch at a
+    time (``fixed``); others (arrays, ``/tf``) are encoded at ``write`` into ``records``."""
+
+    index: int
+    topics: tuple[str, ...]
+    n_fields: int
+    channel_id: int = 0  # of the one topic of an encode-at-write slot
+    wire: WireFormat | None = None  # for array topics
+    fixed: FixedRecords | None = None
+    rows: np.ndarray | None = None
+    size: int = 0  # bytes of a row of records (fixed)
+    records: list[bytes] = field(default_factory=list)
+    pending: int = 0
+    count: int = 0  # rows already in the chunk
 
 
 class RunLogWriter:
@@ -119,7 +159,14 @@ class RunLogWriter:
     names (``"scenario.toml"``) to ``(media_type, bytes)``; ``metadata`` holds strings
     (numbers and booleans are turned into strings). Then per sample
     ``write(topic, t_s, values)`` with the values in the order of the spec's fields, and
-    ``write_transforms(t_s, [(parent, child, xyz, xyzw), ...])``.
+    ``write_transforms(t_s, [(parent, child, xyz, xyzw), ...])``; ``group(topics)`` makes a
+    :class:`TopicGroup` to write several topics in one call.
+
+    Messages are queued and encoded a batch at a time (:mod:`twin.io.mcap_stream`); the
+    batch goes into the chunk when the chunk would be full (or a topic has
+    :data:`BATCH_ROWS` rows pending), so a full chunk is on disk when the same ``write``
+    call returns as with ``mcap.writer.Writer.add_message``: a killed writer leaves what the
+    per-message writer left, and the finished file is the same byte for byte.
     """
 
     def __init__(self, path: str | Path, *, topics: Mapping[str, TopicSpec],
@@ -132,19 +179,29 @@ class RunLogWriter:
             raise ValueError(f"compression {compression!r}: one of {sorted(_COMPRESSION)}")
         self.path = Path(path)
         self._file = _UnbufferedFile(self.path)
-        self._mcap = Writer(self._file, chunk_size=chunk_size,
-                            compression=_COMPRESSION[compression])
-        self._mcap.start(profile="", library=f"twin {__version__}")
-        self._slots = {topic: self._register(topic, spec) for topic, spec in topics.items()}
-        self._tf_channel = self._register_transforms()
+        self._mcap = McapStream(self._file, chunk_size=chunk_size,
+                                compression=_COMPRESSION[compression])
+        self._mcap.start(library=f"twin {__version__}")
+        self._specs = dict(topics)
+        self._layouts: dict[str, tuple[int, bytes, tuple[int, ...]]] = {}
+        self._all: list[_Slot] = []
+        self._keys: dict[str | TopicGroup, _Slot] = {}  # topics and groups
+        for topic, spec in topics.items():
+            self._keys[topic] = self._register(topic, spec)
+        self._tf = self._add_slot(_Slot(0, (TF,), 0, self._register_transforms()))
         self._tf_message = FrameTransforms()
         self._tf_frames: list[tuple[str, str]] = []
+        self._tf_parts: list[tuple[Any, Any, Any]] = []
+        self._order: list[int] = []  # slot of each pending row, in write order
+        self._times: list[int] = []  # log time (ns) of each pending row
+        self._pending_bytes = 0
         self._t_end_ns = 0
         self._closed = False
         for name, (media_type, data) in (attachments or {}).items():
             self._mcap.add_attachment(create_time=time.time_ns(), log_time=0, name=name,
                                       media_type=media_type, data=bytes(data))
         self._mcap.add_metadata(METADATA_NAME, run_metadata)
+        self._room = self._mcap.room
 
     # -- setup -----------------------------------------------------------------------
     def _register(self, topic: str, spec: TopicSpec) -> _Slot:
@@ -154,10 +211,29 @@ class RunLogWriter:
         channel_id = self._mcap.register_channel(topic=topic, message_encoding="protobuf",
                                                  schema_id=schema_id,
                                                  metadata=channel_metadata(spec))
-        repeated = tuple(f.repeated for f in spec.fields)
-        return _Slot(channel_id, compiled.message_class, compiled.message_class(),
-                     tuple(spec.names), repeated,
-                     tuple(f.size for f in spec.fields), any(repeated))
+        wire = wire_format(spec)
+        if wire.template is None:  # arrays: encoded at write
+            return self._add_slot(_Slot(0, (topic,), len(spec.fields), channel_id, wire))
+        self._layouts[topic] = (channel_id, wire.template, wire.value_offsets)
+        return self._fixed_slot((topic,))
+
+    def _fixed_slot(self, topics: tuple[str, ...]) -> _Slot:
+        fixed = FixedRecords([self._layouts[t] for t in topics])
+        return self._add_slot(_Slot(0, topics, fixed.fields, fixed=fixed, size=fixed.size,
+                                    rows=np.empty((BATCH_ROWS, fixed.fields), dtype="<f8")))
+
+    def _add_slot(self, slot: _Slot) -> _Slot:
+        slot.index = len(self._all)
+        self._all.append(slot)
+        # per slot: messages per row, and where its records' channels and sizes start in
+        # the concatenation of every slot's (encode-at-write slots: one record, size 0)
+        channels = [s.fixed.channel_ids if s.fixed else [s.channel_id] for s in self._all]
+        sizes = [s.fixed.sizes if s.fixed else [0] for s in self._all]
+        self._messages_of = np.array([len(c) for c in channels])
+        self._first_of = np.cumsum(self._messages_of) - self._messages_of
+        self._channels = np.concatenate(channels).astype(np.uint16)
+        self._sizes = np.concatenate(sizes).astype(np.int64)
+        return slot
 
     def _register_transforms(self) -> int:
         schema_id = self._mcap.register_schema(
@@ -167,25 +243,49 @@ class RunLogWriter:
         return self._mcap.register_channel(topic=TF, message_encoding="protobuf",
                                            schema_id=schema_id, metadata=meta)
 
+    def group(self, topics: Sequence[str]) -> TopicGroup:
+        """A :class:`TopicGroup` of declared scalar topics (each at most once), to pass to
+        :meth:`write` as its topic."""
+        key = TopicGroup(tuple(topics))
+        for known in self._keys:
+            if isinstance(known, TopicGroup) and known.topics == key.topics:
+                return known
+        for topic in key.topics:
+            if topic not in self._specs:
+                raise KeyError(f"topic {topic!r} was not declared")
+            if topic not in self._layouts:
+                raise ValueError(f"topic {topic}: a group takes scalar topics only")
+        if len(set(key.topics)) != len(key.topics) or not key.topics:
+            raise ValueError(f"a group takes distinct topics, got {list(key.topics)}")
+        self._keys[key] = self._fixed_slot(key.topics)
+        return key
+
     # -- per sample ------------------------------------------------------------------
-    def write(self, topic: str, t_s: float, values: Sequence[Any]) -> None:
-        """One sample of ``topic`` at simulation time ``t_s`` (s); values in SI, in the
-        order of the topic's fields (an array for each array field)."""
-        slot = self._slots.get(topic)
+    def write(self, topic: str | TopicGroup, t_s: float, values: Sequence[Any]) -> None:
+        """One sample of ``topic`` (or of every topic of a group) at simulation time ``t_s``
+        (s); values in SI, in the order of the topic's fields (an array for each array
+        field)."""
+        # called ~12 times per simulated millisecond: kept to a few list and array stores
+        slot = self._keys.get(topic)
         if slot is None:
-            raise KeyError(f"topic {topic!r} was not declared (declared: {sorted(self._slots)})")
-        if len(values) != len(slot.names):
-            raise ValueError(f"{topic}: {len(values)} values for {len(slot.names)} fields")
-        msg = slot.message
-        if slot.any_repeated:
-            # a fresh message: refilled arrays would pile up in the reused one's arena
-            msg = slot.message = slot.message_class()
-            _fill_with_arrays(topic, slot, values)
-        else:
-            for name, value in zip(slot.names, values, strict=True):
-                setattr(msg, name, value)
-        self._add(slot.channel_id, t_s, msg.SerializeToString())
-        slot.count += 1
+            raise KeyError(f"topic {topic!r} was not declared (declared: {sorted(self._specs)})")
+        if len(values) != slot.n_fields:
+            raise ValueError(f"{topic}: {len(values)} values for {slot.n_fields} fields")
+        ns = round(t_s * 1e9)
+        if ns < 0:
+            raise ValueError(f"log time must be >= 0 s, got {t_s}")
+        if slot.rows is None:
+            record = message_record(slot.channel_id, ns, slot.wire.encode(values, topic))
+            slot.records.append(record)
+            self._queue(slot, ns, len(record))
+            return
+        slot.rows[slot.pending] = values  # copied now, checked to be numbers
+        slot.pending += 1
+        self._order.append(slot.index)
+        self._times.append(ns)
+        self._pending_bytes += slot.size
+        if self._pending_bytes > self._room or slot.pending == BATCH_ROWS:
+            self._flush()
 
     def write_transforms(self, t_s: float, transforms: Sequence[Transform]) -> None:
         """Poses of links at ``t_s`` as one ``foxglove.FrameTransforms`` on ``/tf``.
@@ -202,33 +302,81 @@ class RunLogWriter:
             for parent, child in frames:
                 self._tf_message.transforms.add(parent_frame_id=parent, child_frame_id=child)
             self._tf_frames = frames
-        msg = self._tf_message
+            # the sub-messages of each transform, looked up once per message
+            self._tf_parts = [(ft.timestamp, ft.translation, ft.rotation)
+                              for ft in self._tf_message.transforms]
         ns = _ns(t_s)
         sec, nsec = divmod(ns, 1_000_000_000)
-        for ft, (_, _, xyz, q) in zip(msg.transforms, transforms, strict=True):
-            ft.timestamp.seconds, ft.timestamp.nanos = sec, nsec
-            ft.translation.x, ft.translation.y, ft.translation.z = xyz
-            ft.rotation.x, ft.rotation.y, ft.rotation.z, ft.rotation.w = q
-        self._add(self._tf_channel, t_s, msg.SerializeToString())
+        for (stamp, tr, rot), (_, _, xyz, q) in zip(self._tf_parts, transforms, strict=True):
+            stamp.seconds, stamp.nanos = sec, nsec
+            tr.x, tr.y, tr.z = xyz
+            rot.x, rot.y, rot.z, rot.w = q
+        payload = self._tf_message.SerializeToString()
+        record = message_record(self._tf.channel_id, ns, payload)
+        self._tf.records.append(record)
+        self._queue(self._tf, ns, len(record))
 
-    def _add(self, channel_id: int, t_s: float, data: bytes) -> None:
-        ns = _ns(t_s)
-        self._mcap.add_message(channel_id, log_time=ns, data=data, publish_time=ns)
-        if ns > self._t_end_ns:
-            self._t_end_ns = ns
+    def _queue(self, slot: _Slot, ns: int, size: int) -> None:
+        """Queue an encoded message (in ``slot.records``) of ``size`` bytes."""
+        slot.pending += 1
+        self._order.append(slot.index)
+        self._times.append(ns)
+        self._pending_bytes += size
+        if self._pending_bytes > self._room or slot.pending == BATCH_ROWS:
+            self._flush()
+
+    def _flush(self) -> None:
+        """The pending rows, encoded, into the chunk (which is written out if full)."""
+        if not self._order:
+            return
+        rows = np.array(self._order, dtype=np.intp)  # slot of each row
+        times = np.array(self._times, dtype=np.int64)
+        # one entry per message: the rows' records one after the other
+        per_row = self._messages_of[rows]
+        first = np.cumsum(per_row) - per_row  # first message of each row
+        which = np.repeat(self._first_of[rows] - first, per_row) + np.arange(int(per_row.sum()))
+        sizes = self._sizes[which]
+        next_bytes = []
+        for slot in self._all:
+            if not slot.pending:
+                next_bytes.append(None)
+                continue
+            mine = rows == slot.index
+            if slot.fixed is not None:  # rows of records, handed out as views (no copies)
+                encoded = slot.fixed.encode(times[mine], slot.rows[:slot.pending])
+                flat, step = memoryview(encoded.reshape(-1)), slot.size
+                pieces = [flat[i:i + step] for i in range(0, len(flat), step)]
+            else:
+                pieces, slot.records = slot.records, []
+                sizes[first[mine]] = [len(p) for p in pieces]
+            next_bytes.append(iter(pieces).__next__)
+            slot.count += slot.pending
+            slot.pending = 0
+        data = b"".join([next_bytes[k]() for k in self._order])
+        self._mcap.add_messages(self._channels[which], np.repeat(times, per_row), sizes, data)
+        self._t_end_ns = max(self._t_end_ns, int(times.max()))
+        self._order, self._times, self._pending_bytes = [], [], 0
+        self._room = self._mcap.room
 
     # -- end -------------------------------------------------------------------------
     def message_counts(self) -> dict[str, int]:
         """Messages written so far per topic (without ``/tf``)."""
-        return {topic: slot.count for topic, slot in self._slots.items()}
+        counts = dict.fromkeys(self._specs, 0)
+        for slot in self._all:  # /tf is not in the specs
+            for topic in slot.topics:
+                if topic in counts:
+                    counts[topic] += slot.count + slot.pending
+        return counts
 
     def close(self, status: str = "complete") -> None:
-        """Write the ``twin.run_end`` record, the summary and the footer. Idempotent."""
+        """Write the pending messages, the ``twin.run_end`` record, the summary and the
+        footer. Idempotent."""
         if self._closed:
             return
         self._closed = True
         try:
-            total = sum(s.count for s in self._slots.values())
+            self._flush()
+            total = sum(self.message_counts().values())
             self._mcap.add_metadata(RUN_END_NAME, {
                 "status": status, "t_end_s": repr(self._t_end_ns / 1e9),
                 "messages": str(total)})
@@ -242,18 +390,6 @@ class RunLogWriter:
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                  tb: TracebackType | None) -> None:
         self.close(_status(exc_type, exc))
-
-
-def _fill_with_arrays(topic: str, slot: _Slot, values: Sequence[Any]) -> None:
-    msg = slot.message
-    for name, is_array, size, value in zip(slot.names, slot.repeated, slot.sizes, values,
-                                           strict=True):
-        if not is_array:
-            setattr(msg, name, value)
-            continue
-        if size and len(value) != size:
-            raise ValueError(f"{topic}.{name}: {len(value)} values, the spec says {size}")
-        getattr(msg, name).extend(float(v) for v in value)
 
 
 def _ns(t_s: float) -> int:

@@ -17,6 +17,8 @@ Conventions (checked when a :class:`TopicSpec` is built):
   the reader decodes with numpy (:mod:`twin.io.reader`);
 * array fields (``Field(..., size=N)``, e.g. a terrain profile) are ``repeated double``,
   packed; ``size=0`` means any length;
+* :func:`wire_format` encodes messages without protobuf objects (the writer's fast path),
+  byte for byte what the compiled class's ``SerializeToString`` gives for the same values;
 * the schema is documented inside the file: the topic and field docs (with units) are
   comments in the descriptor's ``SourceCodeInfo``, and :func:`proto_source` prints the
   equivalent ``.proto`` text.
@@ -25,10 +27,12 @@ Conventions (checked when a :class:`TopicSpec` is built):
 from __future__ import annotations
 
 import re
+import struct
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from google.protobuf.descriptor import Descriptor, FileDescriptor
 
@@ -213,6 +217,68 @@ def compile_topic(spec: TopicSpec) -> CompiledTopic:
     fds = descriptor_pb2.FileDescriptorSet()
     fds.file.append(fdp)
     return CompiledTopic(spec, cls, fds.SerializeToString())
+
+
+_DOUBLE = struct.Struct("<d")
+_WIRE_64BIT, _WIRE_LENGTH_DELIMITED = 1, 2
+
+
+@dataclass(frozen=True)
+class WireFormat:
+    """How twin's messages of one topic look on the wire, for encoding without protobuf.
+
+    Field ``k`` (1-based, the spec's order) is written as its tag, the varint
+    ``(k << 3) | wire_type``, then: a scalar as an 8-byte little-endian double (wire type
+    1); an array, packed, as its byte length (varint) and its doubles (wire type 2), or not
+    at all when empty. Every scalar is present (proto2 ``optional``, always set), so the
+    messages of an all-scalar topic have one layout: ``template`` (the tags in place, zero
+    values) with the value of field ``i`` at byte ``value_offsets[i]``.
+    """
+
+    spec: TopicSpec
+    tags: tuple[bytes, ...]
+    template: bytes | None
+    value_offsets: tuple[int, ...]
+
+    @property
+    def fixed(self) -> bool:
+        """True when every field is a scalar: one message size, :attr:`template` valid."""
+        return self.template is not None
+
+    def encode(self, values: Sequence[Any], where: str = "") -> bytes:
+        """One message from the values in field order (a 1-D array for each array field);
+        ``where`` names the topic in errors."""
+        out = bytearray()
+        for f, tag, value in zip(self.spec.fields, self.tags, values, strict=True):
+            if not f.repeated:
+                out += tag
+                out += _DOUBLE.pack(value)
+                continue
+            data = np.asarray(value, dtype="<f8")
+            if data.ndim != 1:
+                raise ValueError(f"{where}.{f.name}: expected a 1-D array, got {data.ndim}-D")
+            if f.size and data.size != f.size:
+                raise ValueError(f"{where}.{f.name}: {data.size} values, the spec says {f.size}")
+            if data.size:  # protobuf leaves an empty packed field out
+                out += tag
+                out += _varint(data.nbytes)
+                out += data.tobytes()
+        return bytes(out)
+
+
+def wire_format(spec: TopicSpec) -> WireFormat:
+    """The :class:`WireFormat` of a topic (field numbers as in :func:`file_descriptor_proto`)."""
+    tags = tuple(_varint((number << 3) | (_WIRE_LENGTH_DELIMITED if f.repeated else _WIRE_64BIT))
+                 for number, f in enumerate(spec.fields, start=1))
+    if any(f.repeated for f in spec.fields):
+        return WireFormat(spec, tags, None, ())
+    template = bytearray()
+    offsets = []
+    for tag in tags:
+        template += tag
+        offsets.append(len(template))
+        template += bytes(8)
+    return WireFormat(spec, tags, bytes(template), tuple(offsets))
 
 
 def descriptor_set_of(descriptor: Descriptor) -> bytes:

@@ -6,6 +6,12 @@ changed (both enough for the 3D view, and far cheaper). Attachments make the fil
 self-contained: the scenario, the URDF, the machine data and every parameter set, with a
 metadata record (twin version, git revision, parameter hash, solver settings) so that
 ``twin run`` on the extracted scenario reproduces the log.
+
+It runs once per simulated millisecond, so it is written for cost: a sample is one writer
+call (a topic group; three calls when the terrain is due), its row filled by one numpy
+gather from the state vectors and one frame-placement pass for the cylinder pins, the
+bucket tip and ``/tf``. The values are bit for bit those of gathering them one by one
+(``tests/io/test_log_encoding.py`` against the former recorder).
 """
 
 from __future__ import annotations
@@ -24,6 +30,33 @@ from twin.resources import data_path
 TF_RATE_HZ = 100.0
 TERRAIN_RATE_HZ = 10.0
 TERRAIN_POINTS = 200
+
+#: circuit outputs of a cylinder topic after length and speed, in field order
+_CYLINDER_OUTPUTS = ("force", "p_head", "p_rod", "q_head", "q_rod")
+_VALVE_OUTPUTS = ("x_spool", "x_comp", "f_piston", "p_int", "p_bridge", "p_a", "p_b",
+                  "q_port_a", "q_port_b")
+#: pump topic fields from circuit outputs, from circuit states, and the shaft speed input
+_PUMP_OUTPUTS, _PUMP_OUTPUTS_AT = ("p_supply", "p_ls", "pump.q_out", "pump.torque"), [0, 1, 4, 8]
+_PUMP_STATES, _PUMP_STATES_AT = ("pump.alpha", "pump.p_c", "pump.x_fc", "pump.x_pc"), [2, 3, 5, 6]
+_PUMP_SHAFT_AT = 7
+
+
+def _row_of(topics: dict[str, Any], names: list[str]) -> tuple[np.ndarray, dict[str, slice]]:
+    """A row for the values of topics written one after the other, and each one's slice."""
+    sizes = [len(topics[n].fields) for n in names]
+    ends = np.cumsum(sizes).tolist()
+    return np.empty(ends[-1]), {n: slice(e - k, e) for n, k, e in zip(names, sizes, ends,
+                                                                       strict=True)}
+
+
+def _operator(pilots: np.ndarray, engine_speed: float) -> list[float]:
+    """Operator topic values: pilot pressure per section and port (A from a positive
+    command, B from a negative one), then the engine speed command (rad/s)."""
+    row = []
+    for p in pilots.tolist():  # Python floats: max() is 4x cheaper than on numpy scalars
+        row += [max(p, 0.0), max(-p, 0.0)]
+    row.append(engine_speed)
+    return row
 
 
 def _attachments(model: Any) -> dict[str, tuple[str, bytes]]:
@@ -86,63 +119,132 @@ class RunRecorder:
         meta |= {k: str(v) for k, v in (extra_metadata or {}).items()}
         self.writer = RunLogWriter(path, topics=self.topics, attachments=attachments,
                                    metadata=meta)
-        o, xi = model.out_index, c.state_index
-        self._cyl = [(f, o[f"{f}.force"], o[f"{f}.p_head"], o[f"{f}.p_rod"], o[f"{f}.q_head"],
-                      o[f"{f}.q_rod"]) for f in self.functions]
-        self._valve = [(f, o[f"{f}.x_spool"], o[f"{f}.x_comp"], o[f"{f}.f_piston"],
-                        o[f"{f}.p_int"], o[f"{f}.p_bridge"], o[f"{f}.p_a"], o[f"{f}.p_b"],
-                        o[f"{f}.q_port_a"], o[f"{f}.q_port_b"]) for f in self.functions]
-        self._pump = (o["p_supply"], o["p_ls"], xi("pump.alpha"), xi("pump.p_c"),
-                      o["pump.q_out"], xi("pump.x_fc"), xi("pump.x_pc"), o["pump.torque"])
+        fs = self.functions
+        self._layout_rows(fs)
+        self._sources = self._state_sources(fs)
+        self._gather: tuple[np.ndarray, np.ndarray] | None = None  # made at the first sample
         self._every_tf = max(1, int(round(s.log_rate_hz / self._tf_rate())))
         self._every_terrain = max(1, int(round(s.log_rate_hz / TERRAIN_RATE_HZ)))
         self._n = 0
         self._removed = -1.0
-        self._pdata = m.model.createData()
-        self._bodies = [(f.name, i) for i, f in enumerate(m.model.frames)
-                        if f.type == pin.FrameType.BODY]
-        self._out_work = [o[f"out.{f}.rod"] for f in self.functions]
+        # One frame-placement pass per sample serves the anchors, the tip and /tf, read
+        # through element proxies of data.oMf taken once (they follow the data: ~0.3 us a
+        # read instead of ~0.8 us for data.oMf[i]).
+        pm = m.model
+        self._pdata = pm.createData()
+        placements = self._pdata.oMf
+        self._bodies = [(f.name, placements[i].translation, placements[i].rotation)
+                        for i, f in enumerate(pm.frames)
+                        if f.type == pin.FrameType.BODY and f.name != "universe"]
+        # the i-th function's cylinder is the machine's i-th (as Machine.cylinder_anchors)
+        cylinders = list(m.cylinder_params.values())
+        if len(cylinders) < len(fs):
+            raise ValueError(f"{len(fs)} functions but {len(cylinders)} cylinders to log")
+        # translations of the barrel and rod pins (and of the bodies above): numpy views into
+        # the data, taken once (tests/io/test_log_encoding.py checks they follow every
+        # placement pass)
+        self._anchor_views = [placements[pm.getFrameId(frame)].translation
+                              for cp in cylinders[:len(fs)]
+                              for frame in (cp.barrel_frame, cp.rod_frame)]
+        self._tip = placements[pm.getFrameId(m.tip_frame)]
+        self._out_work = np.array([model.out_index[f"out.{f}.rod"] for f in fs], dtype=np.intp)
         self.e_cylinders = 0.0
         self._t_prev: float | None = None
         self._p_work_prev = 0.0
+
+    def _layout_rows(self, fs: tuple[str, ...]) -> None:
+        """A sample is one row of values, written as one topic group: the state (joints,
+        cylinders, pump, valve sections, soil) then the commands (operator, energy); when
+        the terrain is due, as two groups with the terrain between them (the log's message
+        order). Views of the row per topic; the writer copies the row: it is reused."""
+        cylinders = [tp.CYLINDER_PREFIX + f for f in fs]
+        valves = [tp.VALVE_PREFIX + f for f in fs]
+        state = [tp.JOINTS, *cylinders, tp.PUMP, *valves, tp.SOIL]
+        commands = [tp.OPERATOR, tp.ENERGY]
+        self._sample_group = self.writer.group(state + commands)
+        self._state_group = self.writer.group(state)
+        self._commands_group = self.writer.group(commands)
+        self._row, at = _row_of(self.topics, state + commands)
+        self._state_at = at
+        row = self._row
+        self._state_end = at[tp.SOIL].stop
+        self._soil_view = row[at[tp.SOIL]]
+        # the cylinders follow each other: one (n, fields) view; columns 7:13 the anchors
+        self._cylinder_block = slice(at[cylinders[0]].start, at[cylinders[-1]].stop)
+        self._valve_block = slice(at[valves[0]].start, at[valves[-1]].stop)
+        self._cylinder_anchors = row[self._cylinder_block].reshape(len(fs), -1)[:, 7:13]
+        self._operator_view = row[at[tp.OPERATOR]]
+        self._energy_view = row[at[tp.ENERGY]]
+
+    def _state_sources(self, fs: tuple[str, ...]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Where the state row's values come from: per source vector of a TwinState
+        (``y`` circuit outputs, ``x`` circuit states, ``u`` circuit inputs, ``q``, ``v``
+        joints), the row positions and the indices in that vector."""
+        model, at = self.model, self._state_at
+        o, xi = model.out_index, model.circuit.state_index
+        position = np.arange(self._row.size)
+        joints = position[at[tp.JOINTS]]
+        cylinders = position[self._cylinder_block].reshape(len(fs), -1)
+        valves = position[self._valve_block].reshape(len(fs), -1)
+        pump = position[at[tp.PUMP]]
+        y_to = [cylinders[:, 2:7].ravel(), pump[_PUMP_OUTPUTS_AT], valves.ravel()]
+        y_from = [[o[f"{f}.{k}"] for f in fs for k in _CYLINDER_OUTPUTS],
+                  [o[k] for k in _PUMP_OUTPUTS],
+                  [o[f"{f}.{k}"] for f in fs for k in _VALVE_OUTPUTS]]
+        u_to = [cylinders[:, 0], cylinders[:, 1], pump[[_PUMP_SHAFT_AT]]]
+        u_from = [model.u_len, model.u_speed_cyl, [model.u_shaft]]
+        nq = joints.size // 2
+        return {"y": (np.concatenate(y_to), np.concatenate(y_from)),
+                "x": (pump[_PUMP_STATES_AT], np.array([xi(k) for k in _PUMP_STATES])),
+                "u": (np.concatenate(u_to), np.concatenate(u_from)),
+                "q": (joints[0::2], np.arange(nq)), "v": (joints[1::2], np.arange(nq))}
+
+    def _make_gather(self, s: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Row positions and indices into ``concatenate(y, x, u, q, v)`` (sizes from the
+        first sample): the whole state row but anchors and soil in one numpy take."""
+        to, src, base = [], [], 0
+        for name, vector in zip("yxuqv", (s.y, s.x, s.u, s.mech.q, s.mech.v), strict=True):
+            positions, indices = self._sources[name]
+            to.append(positions)
+            src.append(np.asarray(indices, dtype=np.intp) + base)
+            base += len(vector)
+        return np.concatenate(to), np.concatenate(src)
 
     def _tf_rate(self) -> float:
         return min(TF_RATE_HZ, self.model.settings.log_rate_hz)
 
     # ------------------------------------------------------------------ writing
     def __call__(self, s: Any) -> None:
-        w, t = self.writer, s.t
-        y, x, u = s.y, s.x, s.u
-        q, v = s.mech.q, s.mech.v
-        w.write(tp.JOINTS, t, np.column_stack([q, v]).ravel())
-        kin_l, kin_v = u[self.model.u_len], u[self.model.u_speed_cyl]
-        barrel, rod = self.model.machine.cylinder_anchors(q)
-        for i, (f, fi, ph, pr, qh, qr) in enumerate(self._cyl):
-            w.write(tp.CYLINDER_PREFIX + f, t, (kin_l[i], kin_v[i], y[fi], y[ph], y[pr], y[qh],
-                                               y[qr], *barrel[i], *rod[i]))
-        ps, pls, alpha, pc, qo, xfc, xpc, tq = self._pump
-        w.write(tp.PUMP, t, (y[ps], y[pls], x[alpha], x[pc], y[qo], x[xfc], x[xpc],
-                             u[self.model.u_shaft], y[tq]))
-        for f, *idx in self._valve:
-            w.write(tp.VALVE_PREFIX + f, t, tuple(y[i] for i in idx))
-        self._soil(s)
-        pilots = u[self.model.u_pilot]
-        op = []
-        for p in pilots:
-            op += [max(p, 0.0), max(-p, 0.0)]
-        w.write(tp.OPERATOR, t, (*op, self.model.engine_speed))
+        w, t, model = self.writer, s.t, self.model
+        q = s.mech.q
+        pin.framesForwardKinematics(model.machine.model, self._pdata, q)
+        if self._gather is None:
+            self._gather = self._make_gather(s)
+        to, src = self._gather
+        row = self._row
+        row[to] = np.concatenate((s.y, s.x, s.u, q, s.mech.v))[src]
+        # the cylinder pins from this sample's frame placements: barrel xyz, rod xyz
+        self._cylinder_anchors[:] = np.array(self._anchor_views).reshape(-1, 6)
+        self._soil_view[:] = self._soil(s, self._tip.translation)
+        self._operator_view[:] = _operator(s.u[model.u_pilot], model.engine_speed)
         self._energy(s)
+        terrain = self._terrain(s)
+        if terrain is None:
+            w.write(self._sample_group, t, row)
+        else:
+            w.write(self._state_group, t, row[:self._state_end])
+            w.write(tp.TERRAIN, t, terrain)
+            w.write(self._commands_group, t, row[self._state_end:])
         if self._n % self._every_tf == 0:
-            w.write_transforms(t, self._transforms(q))
+            w.write_transforms(t, self._transforms())
         self._n += 1
 
-    def _soil(self, s: Any) -> None:
-        t, w = s.t, self.writer
-        tip = self.model.machine.tip_pose(s.mech.q).position
+    def _soil(self, s: Any, tip_view: np.ndarray) -> tuple[float, ...]:
+        """Soil topic values: wedge depth and angles, force on the bucket, tip, fill."""
         c = s.contact
+        tip = tip_view.tolist()  # Python floats unpack faster than numpy scalars
         if c is None:
-            w.write(tp.SOIL, t, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, *tip, 0.0, 0.0))
-            return
+            return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, *tip, 0.0, 0.0)
         tf = getattr(s, "tip_force", None)
         wedge = tf.wedge if tf is not None else None
         depth = tf.geometry.depth if tf is not None else 0.0
@@ -152,35 +254,40 @@ class RunRecorder:
         fz = tf.fz if tf is not None else 0.0
         fill = c.fill
         cap = fill.bucket.heaped_capacity
-        w.write(tp.SOIL, t, (max(depth, 0.0), rake, beta, fx, 0.0, fz, *tip, fill.volume,
-                             fill.loose_volume / cap if cap else 0.0))
-        if self._n % self._every_terrain == 0 and c.terrain.removed_area != self._removed:
-            self._removed = c.terrain.removed_area
-            xs = np.linspace(c.terrain.x0, c.terrain.x[-1], TERRAIN_POINTS)
-            zs = np.array([c.terrain.height(float(xx)) for xx in xs])
-            w.write(tp.TERRAIN, t, (xs, zs))
+        return (max(depth, 0.0), rake, beta, fx, 0.0, fz, *tip, fill.volume,
+                fill.loose_volume / cap if cap else 0.0)
+
+    def _terrain(self, s: Any) -> tuple[np.ndarray, np.ndarray] | None:
+        """The terrain profile (stations, heights; m) when due: at 10 Hz, if it changed."""
+        c = s.contact
+        if c is None or self._n % self._every_terrain or c.terrain.removed_area == self._removed:
+            return None
+        self._removed = c.terrain.removed_area
+        xs = np.linspace(c.terrain.x0, c.terrain.x[-1], TERRAIN_POINTS)
+        return xs, np.array([c.terrain.height(float(xx)) for xx in xs])
 
     def _energy(self, s: Any) -> None:
+        """Energy topic values (J): shaft, cylinder work (trapezoidal integral of the rod
+        power), soil, then the losses summed per group."""
         e = s.energy
-        groups = np.zeros(len(self.model.loss_groups))
-        np.add.at(groups, self.model._group_of, e.losses)
-        p_work = float(sum(s.y[i] for i in self._out_work))
+        p_work = 0  # summed left to right from 0, as sum() did (not math.fsum)
+        for power in s.y[self._out_work].tolist():
+            p_work += power
         if self._t_prev is not None:
             self.e_cylinders += 0.5 * (p_work + self._p_work_prev) * (s.t - self._t_prev)
         self._t_prev, self._p_work_prev = s.t, p_work
-        self.writer.write(tp.ENERGY, s.t, (e.shaft, self.e_cylinders, e.soil, *groups))
+        row = self._energy_view
+        row[:3] = e.shaft, self.e_cylinders, e.soil
+        # per-group sums, added in loss order like np.add.at (to the bit), ~1 us cheaper
+        row[3:] = np.bincount(self.model._group_of, weights=e.losses,
+                              minlength=len(self.model.loss_groups))
 
-    def _transforms(self, q: np.ndarray) -> list[tuple[str, str, Any, Any]]:
-        model, data = self.model.machine.model, self._pdata
-        pin.framesForwardKinematics(model, data, q)
+    def _transforms(self) -> list[tuple[str, str, Any, Any]]:
+        """World pose of every link body from this sample's frame placements."""
         out = []
-        for name, fid in self._bodies:
-            if name == "universe":
-                continue
-            m = data.oMf[fid]
-            quat = pin.Quaternion(m.rotation)
-            out.append(("world", name, m.translation.tolist(),
-                        [quat.x, quat.y, quat.z, quat.w]))
+        for name, translation, rotation in self._bodies:
+            quat = pin.Quaternion(rotation)
+            out.append(("world", name, translation.tolist(), [quat.x, quat.y, quat.z, quat.w]))
         return out
 
     def close(self, status: str = "complete") -> None:
