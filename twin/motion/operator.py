@@ -17,6 +17,7 @@ The pilot limit (0–50 bar on the DPX 100, thesis §3.4.1) caps the stroke an o
 
 from __future__ import annotations
 
+import bisect
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
@@ -35,7 +36,8 @@ class ValveTableOperator:
         self._tables = []
         for name in self.functions:
             t, o = tables.get(name, ([0.0, 1.0], [0.0, 0.0]))
-            self._tables.append((np.asarray(t, float), np.asarray(o, float)))
+            # plain float lists: bisect on a short list is ~3x cheaper than numpy per step
+            self._tables.append(([float(v) for v in t], [float(v) for v in o]))
 
     def new_state(self) -> None:
         return None
@@ -48,17 +50,17 @@ class ValveTableOperator:
         return out
 
 
-def _table_value(t: float, tt: np.ndarray, oo: np.ndarray) -> float:
+def _table_value(t: float, tt: Sequence[float], oo: Sequence[float]) -> float:
     """Piecewise linear; at a repeated time (a step) the later value holds from then on."""
     if t <= tt[0]:
-        return float(oo[0])
+        return oo[0]
     if t >= tt[-1]:
-        return float(oo[-1])
-    i = int(np.searchsorted(tt, t, side="right"))
+        return oo[-1]
+    i = bisect.bisect_right(tt, t)
     t0, t1 = tt[i - 1], tt[i]
     if t1 <= t0:
-        return float(oo[i])
-    return float(oo[i - 1] + (oo[i] - oo[i - 1]) * (t - t0) / (t1 - t0))
+        return oo[i]
+    return oo[i - 1] + (oo[i] - oo[i - 1]) * (t - t0) / (t1 - t0)
 
 
 @dataclass(frozen=True)
