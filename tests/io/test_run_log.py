@@ -24,6 +24,7 @@ from twin.io.synthetic import (
     sample_values,
     terrain_profile,
     transforms,
+    write_foreign_mcap,
     write_synthetic_run,
 )
 from twin.io.topics import TERRAIN, TF
@@ -276,14 +277,6 @@ def test_topic_spec_needs_a_package() -> None:
 
 
 # -- errors when opening ----------------------------------------------------------------------
-def _no_twin_topics(path: Path) -> None:
-    with path.open("wb") as fh:
-        w = Writer(fh)
-        w.start()
-        sid = w.register_schema("x", "jsonschema", b"{}")
-        cid = w.register_channel("/a", "json", sid)
-        w.add_message(cid, log_time=0, data=b"{}", publish_time=0)
-        w.finish()
 
 
 @pytest.mark.parametrize(("make", "message"), [
@@ -291,7 +284,7 @@ def _no_twin_topics(path: Path) -> None:
     (lambda p: p.write_bytes(b""), "empty file"),
     (lambda p: p.write_text("time_s,p_bar\n0,1\n"), "not an MCAP file"),
     (lambda p: p.mkdir(), "not a file"),
-    (_no_twin_topics, "without twin topics"),
+    (write_foreign_mcap, "without twin topics"),
 ])
 def test_open_errors_are_one_line(tmp_path: Path, make, message: str) -> None:
     path = tmp_path / "bad.mcap"

@@ -6,11 +6,10 @@ import sys
 from pathlib import Path
 
 import pytest
-from mcap.writer import Writer
 from rerun.chunk import RrdReader
 
 from twin.cli import main
-from twin.io.synthetic import write_synthetic_run
+from twin.io.synthetic import write_foreign_mcap, write_synthetic_run
 
 URDF = Path(__file__).parent / "data" / "tiny_excavator.urdf"
 
@@ -30,14 +29,6 @@ def headless(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
 
 
-def _no_twin_topics(path: Path) -> None:
-    with path.open("wb") as fh:
-        w = Writer(fh)
-        w.start()
-        sid = w.register_schema("x", "jsonschema", b"{}")
-        cid = w.register_channel("/a", "json", sid)
-        w.add_message(cid, log_time=0, data=b"{}", publish_time=0)
-        w.finish()
 
 
 def _entities(path: Path) -> set[str]:
@@ -49,7 +40,7 @@ def _entities(path: Path) -> set[str]:
     (lambda p, log: p.write_bytes(b""), "empty file"),
     (lambda p, log: p.write_text("time_s,p_pump_bar\n0,1\n"), "not an MCAP file"),
     (lambda p, log: p.write_bytes(log.read_bytes()[: len(log.read_bytes()) // 2]), "truncated"),
-    (lambda p, log: _no_twin_topics(p), "without twin topics"),
+    (lambda p, log: write_foreign_mcap(p), "without twin topics"),
 ])
 def test_bad_input_says_so_in_one_line(tmp_path: Path, run_log: Path, make, message: str,
                                        capsys: pytest.CaptureFixture[str]) -> None:

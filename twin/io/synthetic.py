@@ -190,3 +190,17 @@ def write_synthetic_run(path: str | Path, *, duration_s: float, rate_hz: float =
 def expected_count(duration_s: float, rate_hz: float) -> int:
     """Samples of a synthetic run: both ends included."""
     return round(duration_s * rate_hz) + 1
+
+
+def write_foreign_mcap(path: str | Path) -> None:
+    """A valid MCAP file that is not a twin log (one JSON message on ``/a``): what a reader
+    must refuse with "without twin topics"."""
+    from mcap.writer import Writer  # noqa: PLC0415
+
+    with Path(path).open("wb") as fh:
+        w = Writer(fh)
+        w.start()
+        sid = w.register_schema("x", "jsonschema", b"{}")
+        cid = w.register_channel("/a", "json", sid)
+        w.add_message(cid, log_time=0, data=b"{}", publish_time=0)
+        w.finish()
