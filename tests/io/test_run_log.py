@@ -240,6 +240,34 @@ def test_an_exception_still_finishes_the_file(tmp_path: Path, error: type, statu
     assert not log.complete and log.channels("/t")["x_m"][-1] == 99
 
 
+def test_ctrl_c_while_a_chunk_is_written_still_finishes_the_file(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """An interrupt inside the batch flush (here: as the third chunk goes out) loses that
+    chunk's messages, but close() must still write the run-end record and the summary."""
+    from twin.io import mcap_stream
+
+    real = mcap_stream.McapStream._write_chunk
+    calls = []
+
+    def interrupted_third(self, parts, index):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(self, parts, index)
+
+    monkeypatch.setattr(mcap_stream.McapStream, "_write_chunk", interrupted_third)
+    path = tmp_path / "ctrl_c.mcap"
+    with pytest.raises(KeyboardInterrupt), RunLogWriter(path, topics=SMALL,
+                                                        chunk_size=1024) as log:
+        for k in range(10_000):
+            log.write("/t", k * 1e-3, [k])
+    log = RunLog.open(path)
+    assert log.run_end is not None and log.run_end["status"] == "interrupted"
+    x = log.channels("/t")["x_m"]
+    assert x[0] == 0 and np.all(np.diff(x) > 0)  # what was written reads back in order
+    assert 0 < x.size < 10_000  # the interrupted chunk is missing
+
+
 def test_writer_rejects_misuse(tmp_path: Path) -> None:
     with RunLogWriter(tmp_path / "x.mcap", topics={
             "/t": TopicSpec("twin.Arr", [("x_m", "m"), Field("p_m", "m", size=3)])}) as log:

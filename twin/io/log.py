@@ -329,33 +329,38 @@ class RunLogWriter:
         """The pending rows, encoded, into the chunk (which is written out if full)."""
         if not self._order:
             return
-        rows = np.array(self._order, dtype=np.intp)  # slot of each row
-        times = np.array(self._times, dtype=np.int64)
+        # take the batch off the queue before encoding it: an interrupt (Ctrl-C) in the
+        # middle must leave an empty queue, so that close() still finishes the file
+        order, times_ns = self._order, self._times
+        self._order, self._times, self._pending_bytes = [], [], 0
+        batch = [slot.pending for slot in self._all]
+        for slot in self._all:
+            slot.count += slot.pending
+            slot.pending = 0
+        rows = np.array(order, dtype=np.intp)  # slot of each row
+        times = np.array(times_ns, dtype=np.int64)
         # one entry per message: the rows' records one after the other
         per_row = self._messages_of[rows]
         first = np.cumsum(per_row) - per_row  # first message of each row
         which = np.repeat(self._first_of[rows] - first, per_row) + np.arange(int(per_row.sum()))
         sizes = self._sizes[which]
         next_bytes = []
-        for slot in self._all:
-            if not slot.pending:
+        for slot, n_rows in zip(self._all, batch, strict=True):
+            if not n_rows:
                 next_bytes.append(None)
                 continue
             mine = rows == slot.index
             if slot.fixed is not None:  # rows of records, handed out as views (no copies)
-                encoded = slot.fixed.encode(times[mine], slot.rows[:slot.pending])
+                encoded = slot.fixed.encode(times[mine], slot.rows[:n_rows])
                 flat, step = memoryview(encoded.reshape(-1)), slot.size
                 pieces = [flat[i:i + step] for i in range(0, len(flat), step)]
             else:
                 pieces, slot.records = slot.records, []
                 sizes[first[mine]] = [len(p) for p in pieces]
             next_bytes.append(iter(pieces).__next__)
-            slot.count += slot.pending
-            slot.pending = 0
-        data = b"".join([next_bytes[k]() for k in self._order])
+        data = b"".join([next_bytes[k]() for k in order])
         self._mcap.add_messages(self._channels[which], np.repeat(times, per_row), sizes, data)
         self._t_end_ns = max(self._t_end_ns, int(times.max()))
-        self._order, self._times, self._pending_bytes = [], [], 0
         self._room = self._mcap.room
 
     # -- end -------------------------------------------------------------------------
@@ -375,12 +380,14 @@ class RunLogWriter:
             return
         self._closed = True
         try:
-            self._flush()
-            total = sum(self.message_counts().values())
-            self._mcap.add_metadata(RUN_END_NAME, {
-                "status": status, "t_end_s": repr(self._t_end_ns / 1e9),
-                "messages": str(total)})
-            self._mcap.finish()
+            try:
+                self._flush()
+            finally:  # even if the last batch fails: the summary makes the file readable
+                total = sum(self.message_counts().values())
+                self._mcap.add_metadata(RUN_END_NAME, {
+                    "status": status, "t_end_s": repr(self._t_end_ns / 1e9),
+                    "messages": str(total)})
+                self._mcap.finish()
         finally:
             self._file.close()
 
