@@ -217,6 +217,30 @@ def test_twin_cli_exit_2(tmp_path, capsys):
     assert len(err.splitlines()) == 1 and "pump.displacement.unit" in err
 
 
+def test_every_numeric_rig_flag_declares_its_range():
+    for spec in registry.list_rigs():
+        for flag, decl in spec.params.items():
+            if decl[0] in (int, float):
+                assert len(decl) == 4, f"{spec.name} --{flag}: no (lowest, highest) range"
+                low, high = decl[3]
+                assert low is None or high is None or low <= decl[1] <= high, (spec.name, flag)
+
+
+@pytest.mark.parametrize("argv", [
+    ["pump-standby", "--speed-rpm", "0"],
+    ["pump-standby", "--p-ls-bar", "400"],
+    ["fc-steady", "--q-in-lpm", "-3"],
+    ["pump-frequency", "--freq-hz", "nan"],
+    ["pump-valve-margin", "--points", "0"],
+    ["dpx-dual", "--dt-ms", "50"],
+])
+def test_out_of_range_flags_are_one_line_exit_2(argv, capsys):
+    from twin import cli
+    assert cli.main(["bench", *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and argv[1] in err and "expected" in err
+
+
 # ---------------------------------------------------------------------------------------
 # the pump regulating (pump + outlet node, the embedding the circuit uses)
 # ---------------------------------------------------------------------------------------

@@ -160,9 +160,9 @@ def _fc_initial(fc: FlowCompensator, oil: Oil, q_in: float, x0: float, p_u: floa
 
 @rig("fc-steady", "flow compensator on the manifold of §6.3 held at a spool position "
      "(Tables 7.2/7.3): pressure drop and intermediate flow",
-     params={"q-in-lpm": (float, 10.0, "inlet flow, l/min"),
-             "x-mm": (float, 4.2, "spool position to hold, mm (3.9-4.7)"),
-             "t-end-s": (float, 3.0, "simulated time, s")})
+     params={"q-in-lpm": (float, 10.0, "inlet flow, l/min", (0.1, 100.0)),
+             "x-mm": (float, 4.2, "spool position to hold, mm (3.9-4.7)", (0.0, 4.8)),
+             "t-end-s": (float, 3.0, "simulated time, s", (0.5, 600.0))})
 def fc_steady(q_in_lpm: float = 10.0, x_mm: float = 4.2, t_end_s: float = 3.0,
               params_file: str | None = None) -> RigResult:
     """Steady test of the FC (§6.3.3, Fig. 7.1): the load throttle is trimmed until the
@@ -200,13 +200,15 @@ def _smooth_step(t, t0, rise):
 
 @rig("fc-step", "flow compensator load step of §6.3.4 / Figs. 7.7-7.9: line U from 30 bar "
      "to LOAD and back; spool position and pressures",
-     params={"load-bar": (float, 120.0, "load step height, bar (110/120/150 in the thesis)"),
-             "q-in-lpm": (float, 10.0, "bench pump flow, l/min"),
-             "base-bar": (float, 30.0, "load before and after the step, bar"),
-             "t-step-s": (float, 2.0, "start of the step, s"),
-             "t-hold-s": (float, 4.0, "duration of the high load, s"),
-             "rise-ms": (float, 200.0, "rise and fall time of the bench relief, ms"),
-             "t-end-s": (float, 9.0, "simulated time, s")})
+     params={"load-bar": (float, 120.0, "load step height, bar (110/120/150 in the thesis)",
+                          (0.0, 300.0)),
+             "q-in-lpm": (float, 10.0, "bench pump flow, l/min", (0.1, 100.0)),
+             "base-bar": (float, 30.0, "load before and after the step, bar", (0.0, 300.0)),
+             "t-step-s": (float, 2.0, "start of the step, s", (0.1, 600.0)),
+             "t-hold-s": (float, 4.0, "duration of the high load, s", (0.01, 600.0)),
+             "rise-ms": (float, 200.0, "rise and fall time of the bench relief, ms",
+                         (1.0, 10000.0)),
+             "t-end-s": (float, 9.0, "simulated time, s", (0.5, 600.0))})
 def fc_step(load_bar: float = 120.0, q_in_lpm: float = 10.0, base_bar: float = 30.0,
             t_step_s: float = 2.0, t_hold_s: float = 4.0, rise_ms: float = 200.0,
             t_end_s: float = 9.0, params_file: str | None = None) -> RigResult:
@@ -279,11 +281,12 @@ def pump_with_outlet_node(pump: MVP60, x_pump: ca.SX, p_s: ca.SX, u_rest: list,
 
 @rig("pump-destroke", "control-piston pressure that starts to destroke the MVP 60 from "
      "full displacement (MC10T ramp test, §6.4.1, Table 7.6, eqs. 2.15/2.16)",
-     params={"speed-rpm": (float, 1000.0, "shaft speed, r/min"),
-             "p-s-bar": (float, 135.0, "system pressure held by the bench, bar"),
+     params={"speed-rpm": (float, 1000.0, "shaft speed, r/min", (100.0, 3000.0)),
+             "p-s-bar": (float, 135.0, "system pressure held by the bench, bar", (1.0, 300.0)),
              "ramp-bar-s": (float, 40.0, "ramp of the supply pressure to the control "
-                                         "chamber, bar/s"),
-             "threshold-deg": (float, 0.25, "swash drop that marks the start, deg")})
+                                         "chamber, bar/s", (0.1, 1000.0)),
+             "threshold-deg": (float, 0.25, "swash drop that marks the start, deg",
+                               (0.01, 10.0))})
 def pump_destroke(speed_rpm: float = 1000.0, p_s_bar: float = 135.0, ramp_bar_s: float = 40.0,
                   threshold_deg: float = 0.25, params_file: str | None = None) -> RigResult:
     """Second/third test configuration of §6.4.1: both compensators replaced by a manifold,
@@ -388,10 +391,13 @@ def _edge_delays(t, cmd, y, freq, rising: bool, n_last: int = 2) -> float:
 @rig("pump-frequency", "frequency test of §6.4.3: LS port switched between outlet and tank "
      "by a ~20 ms on-off valve at FREQ; swash response (amplitude ratio, delay, phase)",
      params={"mode": (str, "destroke", "destroke (LS to tank) or stroke (LS to outlet)"),
-             "freq-hz": (float, 1.0, "switching frequency, Hz (0.5-5 in the thesis)"),
-             "speed-rpm": (float, 1000.0, "shaft speed, r/min (assumed, not stated)"),
-             "load-bar": (float, 100.0, "bench relief on the outlet, bar (assumed)"),
-             "periods": (int, 4, "switching periods simulated")})
+             "freq-hz": (float, 1.0, "switching frequency, Hz (0.5-5 in the thesis)",
+                         (0.05, 20.0)),
+             "speed-rpm": (float, 1000.0, "shaft speed, r/min (assumed, not stated)",
+                           (100.0, 3000.0)),
+             "load-bar": (float, 100.0, "bench relief on the outlet, bar (assumed)",
+                          (5.0, 300.0)),
+             "periods": (int, 4, "switching periods simulated", (2, 200))})
 def pump_frequency(mode: str = "destroke", freq_hz: float = 1.0, speed_rpm: float = 1000.0,
                    load_bar: float = 100.0, periods: int = 4,
                    params_file: str | None = None) -> RigResult:
@@ -486,17 +492,17 @@ def standby_run(params: PumpParams, oil: Oil, speed: float, t_end: float,
 @rig("pump-standby", "stand-by of the MVP 60 with the outlet dead-headed and the LS port "
      "vented (all spools centred): pressure, swash angle, and the bounds from the model's "
      "own equations (the swash-map floor, the FC crack margin, the margin at load)",
-     params={"speed-rpm": (float, 1000.0, "shaft speed, r/min"),
-             "t-end-s": (float, 8.0, "simulated time, s (the last second is averaged)"),
-             "p-ls-bar": (float, 100.0, "LS pressure of the regulating point compared, bar")})
+     params={"speed-rpm": (float, 1000.0, "shaft speed, r/min", (100.0, 3000.0)),
+             "t-end-s": (float, 8.0, "simulated time, s (the last second is averaged)",
+                         (2.0, 600.0)),
+             "p-ls-bar": (float, 100.0, "LS pressure of the regulating point compared, bar",
+                          (0.0, 230.0))})
 def pump_standby(speed_rpm: float = 1000.0, t_end_s: float = 8.0, p_ls_bar: float = 100.0,
                  params_file: str | None = None) -> RigResult:
     """``standby_bar``: mean outlet pressure over the last second of the run (``_ptp`` its
     swing); ``standby_static_bar``: the same from :func:`regulated_point` (rates zero);
     ``floor_bar``: :func:`standby_floor`, below which no FC setting can go;
     ``margin_at_load_bar``: P - LS while regulating at ``p_ls_bar``."""
-    if t_end_s < 2.0:
-        raise TwinInputError(f"t-end-s = {t_end_s}", field="--t-end-s", expected=">= 2")
     params, oil = _pump_params(params_file), _oil()
     speed = speed_rpm * RPM
     traj = standby_run(params, oil, speed, t_end_s)

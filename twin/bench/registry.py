@@ -36,7 +36,9 @@ from twin.results import RigResult
 #: modules whose import registers rigs (missing ones are skipped)
 RIG_MODULES = ("twin.bench.pump_rigs", "twin.bench.valve_rigs")
 
-ParamDecl = tuple[type, Any, str]
+#: (type, default, help) or (type, default, help, (lowest, highest)): numbers outside the
+#: closed range (a bound of None is open) are refused before the rig runs
+ParamDecl = tuple[Any, ...]
 
 
 @dataclass(frozen=True)
@@ -66,7 +68,8 @@ def _flag(name: str) -> str:
 
 
 def rig(name: str, help: str, params: dict[str, ParamDecl] | None = None):
-    """Decorator: register a rig ``name``; ``params`` = ``{flag: (type, default, help)}``."""
+    """Decorator: register a rig ``name``; ``params`` = ``{flag: (type, default, help)}``,
+    optionally with a fourth element ``(lowest, highest)`` (see :data:`ParamDecl`)."""
 
     def register(func: Callable[..., RigResult]) -> Callable[..., RigResult]:
         if name in _RIGS and _RIGS[name].func is not func:
@@ -115,11 +118,33 @@ def run_rig(name: str, params_file: str | None = None, **kwargs: Any) -> RigResu
             raise TwinInputError(f"unknown option {_flag(key)}", field=f"rig {name}",
                                  expected=", ".join(_flag(k) for k in spec.params) or "none")
         args[ident] = value
+    for flag, decl in spec.params.items():
+        _check_range(name, flag, decl, args[_ident(flag)])
     if params_file is not None:
         if not spec.accepts_params_file():
             raise TwinInputError("this rig takes no parameter file", field="--params")
         args["params_file"] = params_file
     return spec.func(**args)
+
+
+def _check_range(rig_name: str, flag: str, decl: ParamDecl, value: Any) -> None:
+    """One-line refusal of a number that is not finite or outside the declared range."""
+    typ = decl[0]
+    if typ not in (int, float) or isinstance(value, bool):
+        return
+    if not isinstance(value, int | float) or not math.isfinite(value):
+        raise TwinInputError(f"{_flag(flag)} = {value!r}", field=f"rig {rig_name}",
+                             expected="a finite number")
+    if len(decl) < 4:
+        return
+    low, high = decl[3]
+    if (low is not None and value < low) or (high is not None and value > high):
+        if low is not None and high is not None:
+            expected = f"between {low:g} and {high:g}"
+        else:
+            expected = f">= {low:g}" if low is not None else f"<= {high:g}"
+        raise TwinInputError(f"{_flag(flag)} = {value:g}", field=f"rig {rig_name}",
+                             expected=f"{expected} ({decl[2]})")
 
 
 # ---------------------------------------------------------------------------------------
@@ -134,7 +159,7 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
 
 def _rig_parser(spec: RigSpec) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=f"twin bench {spec.name}", description=spec.help)
-    for flag, (typ, default, doc) in spec.params.items():
+    for flag, (typ, default, doc, *_) in spec.params.items():
         if typ is bool:
             p.add_argument(_flag(flag), dest=_ident(flag), default=default,
                            type=lambda s: s.lower() in ("1", "true", "yes", "on"),

@@ -95,11 +95,12 @@ def _energy_scalars(circuit: Circuit, traj: Trajectory) -> dict[str, float]:
      "--test ramp | peak (250 bar on the port closes the piston check) | ls (LS ball valve)",
      params={"test": (str, "ramp", "ramp, peak or ls"),
              "port": (str, "A", "work port driven first: A or B"),
-             "q-in-lpm": (float, 40.0, "bench flow into the valve inlet, l/min"),
-             "p-load-bar": (float, 100.0, "pressure of the loaded work port, bar"),
-             "p-relief-bar": (float, 200.0, "bench relief on the inlet, bar"),
-             "p-peak-bar": (float, 250.0, "pressure peak on the work port (test peak), bar"),
-             "dt-ms": (float, 1.0, "fixed integration step, ms")})
+             "q-in-lpm": (float, 40.0, "bench flow into the valve inlet, l/min", (0.1, 150.0)),
+             "p-load-bar": (float, 100.0, "pressure of the loaded work port, bar", (0.0, 300.0)),
+             "p-relief-bar": (float, 200.0, "bench relief on the inlet, bar", (5.0, 320.0)),
+             "p-peak-bar": (float, 250.0, "pressure peak on the work port (test peak), bar",
+                            (0.0, 320.0)),
+             "dt-ms": (float, 1.0, "fixed integration step, ms", (0.01, 5.0))})
 def dpx_single(test: str = "ramp", port: str = "A", q_in_lpm: float = 40.0,
                p_load_bar: float = 100.0, p_relief_bar: float = 200.0,
                p_peak_bar: float = 250.0, dt_ms: float = 1.0,
@@ -214,13 +215,13 @@ def dual_circuit(ls_bleed_mm: float | None = None, params_file: str | None = Non
 
 @rig("dpx-dual", "MVP 60 + two DPX 100 sections with LS feedback (§6.5.3): A of section 1 "
      "and B of section 2 opened together; --reference also solves with Radau",
-     params={"speed-rpm": (float, 1000.0, "pump shaft speed, r/min"),
-             "p-load1-bar": (float, 100.0, "load on port A of section 1, bar"),
-             "p-load2-bar": (float, 50.0, "load on port B of section 2, bar"),
+     params={"speed-rpm": (float, 1000.0, "pump shaft speed, r/min", (100.0, 3000.0)),
+             "p-load1-bar": (float, 100.0, "load on port A of section 1, bar", (0.0, 300.0)),
+             "p-load2-bar": (float, 50.0, "load on port B of section 2, bar", (0.0, 300.0)),
              "peak": (bool, False, "250 bar peak on port A of section 1 at full spool"),
-             "ls-bleed-mm": (float, 0.75, "LS line bleed to tank (§6.5.2), mm"),
-             "t-end-s": (float, 10.0, "run length, s"),
-             "dt-ms": (float, 1.0, "fixed integration step, ms"),
+             "ls-bleed-mm": (float, 0.75, "LS line bleed to tank (§6.5.2), mm", (0.05, 3.0)),
+             "t-end-s": (float, 10.0, "run length, s", (1.0, 600.0)),
+             "dt-ms": (float, 1.0, "fixed integration step, ms", (0.01, 5.0)),
              "reference": (bool, False, "also solve with scipy Radau; report the difference")})
 def dpx_dual(speed_rpm: float = 1000.0, p_load1_bar: float = 100.0, p_load2_bar: float = 50.0,
              peak: bool = False, ls_bleed_mm: float = 0.75, t_end_s: float = 10.0,
@@ -263,17 +264,15 @@ def dpx_dual(speed_rpm: float = 1000.0, p_load1_bar: float = 100.0, p_load2_bar:
 
 @rig("pump-valve-margin", "MVP 60 + one DPX 100 section (§6.5.2): steady dp across the "
      "pump's flow compensator and port flow versus spool position; stand-by pressure",
-     params={"speed-rpm": (float, 1000.0, "pump shaft speed, r/min"),
-             "p-load-bar": (float, 100.0, "load on port A, bar"),
-             "points": (int, 8, "number of spool positions"),
-             "hold-s": (float, 1.5, "time at each position, s"),
-             "ls-bleed-mm": (float, 0.75, "LS line bleed to tank (§6.5.2), mm"),
-             "dt-ms": (float, 1.0, "fixed integration step, ms")})
+     params={"speed-rpm": (float, 1000.0, "pump shaft speed, r/min", (100.0, 3000.0)),
+             "p-load-bar": (float, 100.0, "load on port A, bar", (0.0, 300.0)),
+             "points": (int, 8, "number of spool positions", (1, 100)),
+             "hold-s": (float, 1.5, "time at each position, s", (0.2, 60.0)),
+             "ls-bleed-mm": (float, 0.75, "LS line bleed to tank (§6.5.2), mm", (0.05, 3.0)),
+             "dt-ms": (float, 1.0, "fixed integration step, ms", (0.01, 5.0))})
 def pump_valve_margin(speed_rpm: float = 1000.0, p_load_bar: float = 100.0, points: int = 8,
                       hold_s: float = 1.5, ls_bleed_mm: float = 0.75, dt_ms: float = 1.0,
                       params_file: str | None = None) -> RigResult:
-    if points < 1:
-        raise TwinInputError(f"points = {points}", field="--points", expected=">= 1")
     c = _circuit(_spec("pump-valve-margin", "pump", [("source:A", "tank")], ls_bleed_mm),
                  params_file)
     full = _full_pilot(c)

@@ -546,6 +546,12 @@ def regulated_point(params: PumpParams, oil: Oil, speed: float, p_ls: float = 0.
     they set the angle and the dynamics, not the pressures.
     """
     fc, sw = params.fc, params.swash
+    if not speed > 0.0:
+        raise ValueError(f"shaft speed must be > 0 rad/s, got {speed}")
+    cut_off = params.source["pc.setting"]
+    if not 0.0 <= p_ls < cut_off:
+        raise ValueError(f"LS pressure must be in [0, {cut_off:g}) Pa (below the cut-off "
+                         f"setting, which this equilibrium assumes at rest), got {p_ls}")
     p_lsc = _ls_chamber_pressure(fc, p_ls, p_t, oil)
 
     def fc_eval(x: float, p_s: float) -> dict:
