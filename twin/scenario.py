@@ -121,9 +121,13 @@ class OperatorSpec(_Strict):
     feedback_gain_1_s: Annotated[float, Field(ge=0)] = 4.0
     pilot_max_bar: Annotated[float, Field(gt=0, le=60)] = 50.0
     # the operator's hand (neuromuscular) lag on the lever and how far ahead he reads the
-    # planned speed (twin.motion.operator.TrackingOperator); trajectory operators only
-    hand_time_constant_s: Annotated[float, Field(ge=0, le=1)] = 0.08
-    anticipation_s: Annotated[float, Field(ge=0, le=1)] = 0.0
+    # planned speed (twin.motion.operator.TrackingOperator); trajectory operators only.
+    # Defaults: McRuer's neuromuscular lag T_N ~ 0.1-0.2 s (McRuer & Jex 1967, "A review of
+    # quasi-linear pilot models"), 0.12 s chosen, and read ahead by the same time; measured
+    # on the bundled dig cycles: p_s oscillation in dump and lowering ~3x below 0.08 s
+    # without anticipation, free-air tracking 4.6 cm RMS instead of 4.9 (scenarios/dig-*.toml)
+    hand_time_constant_s: Annotated[float, Field(ge=0, le=1)] = 0.12
+    anticipation_s: Annotated[float, Field(ge=0, le=1)] = 0.12
 
     @model_validator(mode="after")
     def _consistent(self) -> OperatorSpec:

@@ -94,15 +94,24 @@ def test_anticipation_cancels_the_hand_lag_on_a_planned_ramp():
 
 
 def test_dig_scenarios_give_the_operator_their_hand_lag_and_anticipation():
+    """The scenario's values reach the operator the run uses (through make_operator)."""
     import tomllib  # noqa: PLC0415
 
+    from twin.cosim import machine_circuit, make_operator  # noqa: PLC0415
+    from twin.mechanics.machine import Machine  # noqa: PLC0415
     from twin.resources import bundled_path  # noqa: PLC0415
-    from twin.scenario import parse_scenario  # noqa: PLC0415
+    from twin.scenario import load_scenario  # noqa: PLC0415
 
-    for name in ("dig-clay-1500rpm", "dig-clay-2000rpm", "dig-sand-1500rpm",
-                 "dig-sand-2000rpm"):
-        path = bundled_path("scenarios", f"{name}.toml")
-        doc = tomllib.loads(path.read_text())
-        op = parse_scenario(doc, str(path)).operator
-        assert op.hand_time_constant_s == doc["operator"]["hand_time_constant_s"]
-        assert op.anticipation_s == doc["operator"]["anticipation_s"]
+    machine = Machine.load()
+    path = bundled_path("scenarios", "dig-clay-1500rpm.toml")
+    sc = load_scenario(path)
+    circuit = machine_circuit(machine, sc)
+    doc = tomllib.loads(path.read_text())["operator"]
+    op = make_operator(machine, circuit, sc, str(path))
+    assert (op.hand_tau, op.anticipation) == (doc["hand_time_constant_s"],
+                                              doc["anticipation_s"])
+    # distinct values catch swapped or dropped arguments
+    sc2 = sc.model_copy(update={"operator": sc.operator.model_copy(
+        update={"hand_time_constant_s": 0.2, "anticipation_s": 0.05})})
+    op2 = make_operator(machine, circuit, sc2, str(path))
+    assert (op2.hand_tau, op2.anticipation) == (0.2, 0.05)
