@@ -165,8 +165,9 @@ def test_ls_ball_valve_raises_ls_to_the_intermediate_pressure():
 @pytest.mark.xfail(strict=True, reason="with the LS line blocked the compensator's opening "
                    "force A (p_I - p_LS) falls to zero and nothing in Table 3.3 closes it: it "
                    "stays at 3.83 mm. The notch flow force (eq. 2.13, 69 deg) would close it "
-                   "(3.83 -> 1.01 mm in 0.45 s) but latches the pump at its cut-off on the "
-                   "0.38 mm machine LS drain; see the module docstring of twin.hydraulics.valve")
+                   "(3.83 -> 1.19 mm, test_notch_flow_force_would_close_the_compensator) but "
+                   "latches the pump at its cut-off on the 0.38 mm machine LS drain; see the "
+                   "module docstring of twin.hydraulics.valve")
 def test_ls_ball_valve_closes_the_compensator():
     """§6.5.1 test 3: the LS pressure rise "would cause the Pressure Compensator to close to
     adjust its pressure according to the pump pressure": while the ball valve is shut the
@@ -174,6 +175,32 @@ def test_ls_ball_valve_closes_the_compensator():
     area is under 10 % of full)."""
     s = run_rig("dpx-single", test="ls").scalars
     assert s["x_comp_closed_mm"] < 2.5
+
+
+def test_notch_flow_force_would_close_the_compensator(monkeypatch):
+    """What-if of the xfail above: with a steady flow force on the compensator notches
+    (eq. 2.13 at the main spool's 69 deg, ``ValveParams.comp_jet_angle``) the blocked LS line
+    closes the compensator as §6.5.1 describes (measured over the closed window: 3.83 ->
+    1.19 mm, port flow 37.1 -> 3.8 l/min, LS 203 bar). The model leaves that force out only
+    for want of the notch geometry (twin.hydraulics.valve docstring)."""
+    import dataclasses
+    import math
+
+    from twin.bench import valve_rigs
+    from twin.hydraulics.valve import load_dpx100
+
+    def with_notch_force(params_file=None):
+        return dataclasses.replace(load_dpx100(params_file), comp_jet_angle=math.radians(69))
+
+    monkeypatch.setattr(valve_rigs, "load_dpx100", with_notch_force)
+    valve_rigs._circuit.cache_clear()  # rigs keep their circuits: build this one anew
+    try:
+        s = run_rig("dpx-single", test="ls").scalars
+    finally:
+        valve_rigs._circuit.cache_clear()  # and none of the other tests may get it
+    assert s["x_comp_closed_mm"] < 1.5
+    assert s["q_port_closed_lpm"] < 0.15 * s["q_port_before_lpm"]
+    assert s["q_port_after_lpm"] == pytest.approx(s["q_port_before_lpm"], rel=0.05)
 
 
 @pytest.mark.parametrize("rig, kw", [("dpx-single", {"test": "ramp"}), ("dpx-dual", {})])

@@ -41,14 +41,16 @@ One working section (thesis §3.3-3.5, Fig. 3.26) is modelled as
   the intermediate pressure, the piston check goes home, and the compensator's opening
   force ``A_c (p_I - p_LS)`` falls to zero: it stays where it was (full stroke), where the
   thesis says it closes. No Table 3.3 element closes it. The steady flow force of eq. 2.13
-  on the notches (69 deg, as for the main spool) would (measured: 3.83 -> 1.01 mm in
-  0.45 s, port flow 37 -> 0.2 l/min, LS 203 bar), but it also closes a dominant section
+  on the notches (69 deg, as for the main spool) would (measured over the closed window:
+  3.83 -> 1.19 mm, port flow 37.1 -> 3.8 l/min, LS 203 bar), but it also closes a dominant section
   whose LS drain is small: on the 0.38 mm machine drain the sphere's drop (0.13 % of p_LS,
   ~2 N on the compensator at 100 bar) is below the ~4 N flow force of the open notches and
   the pump latches at its cut-off (margin 0.4 bar); with the 0.75 mm bench bleed the
   dominant section still throttles (load independence 19 % instead of < 5 %). The real
   valve's notches are presumably flow-force compensated; without their geometry the flow
-  force is left out (test_ls_ball_valve_closes_the_compensator is a strict xfail).
+  force is left out (test_ls_ball_valve_closes_the_compensator is a strict xfail);
+  ``ValveParams.comp_jet_angle`` switches it on for what-if studies, and
+  test_notch_flow_force_would_close_the_compensator reproduces the figures above.
 * **LS selector sphere** (element 16, 2 mm restriction): quasi-static check from I to the LS
   gallery; the highest intermediate pressure reaches the pump (the 1.15 g sphere moves in
   well under a millisecond).
@@ -200,6 +202,10 @@ class ValveParams:
     area_eps: float
     force_eps: float
     params: ParamSet = field(repr=False, compare=False)
+    #: jet angle (rad) of a steady flow force on the compensator notches (eq. 2.13), or None
+    #: (the default): the thesis gives no notch geometry, and the real notches are taken as
+    #: flow-force compensated (module docstring, LS ball-valve test). For what-if studies.
+    comp_jet_angle: float | None = None
 
     @property
     def spool_full_stroke_pilot(self) -> float:
@@ -396,7 +402,9 @@ def section_flows(s: SectionState, bc: SectionBoundary, pilot, vp: ValveParams,
                          vp.force_eps)
     f_stop_c = penalty_stop(s.x_comp, 0.0, vp.comp_stroke, vp.comp_stop_stiffness,
                             vp.area_eps)
-    dp_drive = s.p_int - bc.p_ls - (f_piston - f_stop_c) / vp.comp_area
+    f_notch = 0.0 if vp.comp_jet_angle is None else comp.flow_force(
+        a_c, s.p_int - s.p_bridge, cd=vp.cd_max, jet_angle=vp.comp_jet_angle)  # closes it
+    dp_drive = s.p_int - bc.p_ls - (f_piston + f_notch - f_stop_c) / vp.comp_area
     q_cd = orifice(vp.comp_orifice_area, dp_drive, vp.comp_orifice_dh)
     dx_comp = q_cd / vp.comp_area
 
