@@ -497,11 +497,19 @@ def _settle(model: TwinModel, x: np.ndarray, u: np.ndarray, seconds: float = 0.5
     return x
 
 
+#: where in its step the operator's command is sampled, in steps after the step's start
+COMMAND_TIME_EPS = 1e-6
+
+
 def step(model: TwinModel, s: TwinState) -> TwinState:
     """One macro step (module docstring). Mutates and returns ``s``."""
     m, dt = model.machine, model.settings.dt
     kin = m.cylinder_kinematics(s.mech.q, s.mech.v)
-    strokes = model.operator.command(s.t, kin.lengths, kin.speeds, s.op_state)
+    # the command holds over [t, t + dt): sample it a hair after t, so a table event at a
+    # grid instant is seen by the step it opens even where k * dt rounds one ulp below it
+    # (0.3 ms steps: 3000 * 0.0003 = 0.8999999999999999)
+    strokes = model.operator.command(s.t + COMMAND_TIME_EPS * dt, kin.lengths, kin.speeds,
+                                     s.op_state)
     if model.engine is not None:
         strokes = strokes * pm.anti_stall_factor(s.omega.omega_rad_s, model.engine_speed,
                                                  model.engine)

@@ -77,9 +77,8 @@ def test_one_parameter_comes_back_when_the_others_are_right(log):
 def test_calibrate_recovers_the_hidden_perturbation(log, model, tmp_path):
     """Must-show: from the bundled parameters, the three perturbed values come back within
     5 % and the NRMSE of swash angle and pump pressure falls by at least half.
-    Measured: 0.8403 mm (+0.04 %), 0.8996 (-0.04 %), 6.80 N m s/rad (-2.8 %); NRMSE
-    swash 61 % -> 0.50 %, p_pump 79 % -> 0.20 % (the bundled set latches the pump at its
-    250 bar cut-off after the first spool opening of this cycle)."""
+    Measured: 0.8401 mm (+0.01 %), 0.8996 (-0.04 %), 6.79 N m s/rad (-3.0 %); NRMSE
+    swash 3.35 % -> 0.50 %, p_pump 0.55 % -> 0.20 %."""
     result = cal.calibrate(log, list(HIDDEN), model=model)
     for name, true in HIDDEN.items():
         est = result.estimates[name]

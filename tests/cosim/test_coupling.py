@@ -92,3 +92,19 @@ def test_halving_the_macro_step_changes_less_than_the_tolerance(reference):
     p_ref, q_ref = reference
     e_half, _ = _errors(p2, q2, p_ref, q_ref)
     assert np.max(e_half) < np.max(_errors(p1, q1, p_ref, q_ref)[0])  # it converges (0.85 %)
+
+
+def test_a_table_step_on_the_grid_is_applied_by_the_step_it_opens():
+    """The command is sampled just after each step's start time k * dt: a valve step at
+    0.9 s with 0.3 ms steps (3000 * 0.0003 = 0.8999999999999999) acts from step 3000."""
+    from twin.cosim import COMMAND_TIME_EPS
+    from twin.motion.operator import ValveTableOperator
+
+    op = ValveTableOperator(["arm"], {"arm": ([0.0, 0.9, 0.9, 2.0], [0.0, 0.0, 1.0, 1.0])})
+    dt = 0.0003
+    t_k = 3000 * dt
+    assert t_k < 0.9  # the grid instant rounds below the table time
+    z = np.zeros(1)
+    assert op.command(t_k, z, z)[0] == 0.0  # sampled exactly at k dt it would miss the step
+    assert op.command(t_k + COMMAND_TIME_EPS * dt, z, z)[0] == 1.0
+    assert op.command(2999 * dt + COMMAND_TIME_EPS * dt, z, z)[0] == 0.0  # not a step early

@@ -76,6 +76,7 @@ def test_standby_at_2000_rpm_hunts_but_stays_above_the_crack_margin():
     the dead-headed pump sustains a ~25 Hz limit cycle around the static point; even its
     troughs stay above the FC crack margin."""
     s = pump_standby(speed_rpm=2000.0).scalars
+    assert s["standby_ptp_bar"] > 1.0  # it does hunt (measured 2.27 bar peak to peak)
     assert s["standby_bar"] == pytest.approx(s["standby_static_bar"], abs=0.2)
     assert s["standby_min_bar"] > s["crack_margin_bar"]
 

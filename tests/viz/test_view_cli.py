@@ -111,6 +111,20 @@ def test_spawn_writes_a_file_and_opens_it(tmp_path: Path, run_log: Path,
     assert opened[-1] == out and temporary[-1] is False  # the user's file stays
 
 
+def test_a_failed_conversion_leaves_no_temporary_recording(
+        tmp_path: Path, run_log: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    made: list[Path] = []
+
+    def failing_write(log, out, **kwargs):
+        out.write_bytes(b"half")
+        made.append(out)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("twin.viz.convert.write_rrd", failing_write)
+    assert main(["view", str(run_log), "--spawn"]) == 130  # Ctrl-C while converting
+    assert len(made) == 1 and not made[0].exists()
+
+
 def test_a_temporary_recording_is_removed_when_the_viewer_closes(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     from twin.viz import convert

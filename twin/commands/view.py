@@ -67,7 +67,12 @@ def execute(args: argparse.Namespace) -> int:
         raise TwinInputError("exists", file=out, expected="--force to overwrite it")
     field = load_field(args.field) if args.field is not None else None
     start = time.perf_counter()
-    contents = write_rrd(log, out, field=field, rate_3d_hz=args.rate_3d)
+    try:
+        contents = write_rrd(log, out, field=field, rate_3d_hz=args.rate_3d)
+    except BaseException:
+        if spawn and args.rrd is None:  # our temporary file: no half-written leftovers
+            out.unlink(missing_ok=True)
+        raise
     elapsed = time.perf_counter() - start
     recovered = " (recovered)" if log.recovered else ""
     print(f"twin view: wrote {out}: {len(contents.entities_3d)} 3D entities, "
