@@ -18,6 +18,20 @@ def test_height_is_piecewise_linear_and_held_beyond_the_ends():
     assert t.slope(0.7) == pytest.approx(-math.atan(2.0))
 
 
+def test_heights_at_gives_height_bit_for_bit():
+    """The recorder's vectorised profile: the same values as height() at every station, on
+    nodes, between them and beyond both ends, on a cut trench."""
+    t = Terrain.from_points([0.5, 3.0, 5.0, 9.0], [0.0, -0.3, 0.1, 0.2], dx=0.01)
+    for k in range(300):
+        t.cut(3.0 + 0.003 * k, -0.2 - 0.0005 * k)
+    rng = np.random.default_rng(3)
+    xs = np.concatenate([np.linspace(t.x0, t.x[-1], 200), t.x, rng.uniform(-1.0, 11.0, 2000),
+                         [t.x0 - 1e-12, t.x[-1] + 1e-12]])
+    expected = np.array([t.height(float(x)) for x in xs])
+    assert np.array_equal(t.heights_at(xs), expected)
+    assert t.heights_at([1.0]).shape == (1,)
+
+
 def test_from_points_resamples():
     t = Terrain.from_points([0.0, 1.0, 2.0], [0.0, 0.5, 0.5], dx=0.1)
     assert t.x.size == 21

@@ -264,7 +264,7 @@ class RunRecorder:
             return None
         self._removed = c.terrain.removed_area
         xs = np.linspace(c.terrain.x0, c.terrain.x[-1], TERRAIN_POINTS)
-        return xs, np.array([c.terrain.height(float(xx)) for xx in xs])
+        return xs, c.terrain.heights_at(xs)
 
     def _energy(self, s: Any) -> None:
         """Energy topic values (J): shaft, cylinder work (trapezoidal integral of the rod

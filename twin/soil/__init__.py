@@ -15,6 +15,7 @@ from twin.soil.properties import GRAVITY, SoilProperties, load_soil, load_soils
 from twin.soil.reece import (
     NFactors,
     WedgeForce,
+    WedgeSolver,
     bearing_factors,
     failure_angle,
     n_factors,
@@ -26,8 +27,8 @@ from twin.soil.terrain import Terrain
 
 __all__ = [
     "GRAVITY", "BucketFill", "BucketGeometry", "ContactParams", "NFactors", "SoilContact",
-    "SoilProperties", "Terrain", "TipForce", "TipGeometry", "WedgeForce", "bearing_factors",
-    "depth_ramp", "failure_angle", "lip_frame", "load_contact_setup", "load_soil", "load_soils",
-    "n_factors", "penetration_force", "rankine_failure_angle", "tip_force", "tip_geometry",
-    "wedge_force",
+    "SoilProperties", "Terrain", "TipForce", "TipGeometry", "WedgeForce", "WedgeSolver",
+    "bearing_factors", "depth_ramp", "failure_angle", "lip_frame", "load_contact_setup",
+    "load_soil", "load_soils", "n_factors", "penetration_force", "rankine_failure_angle",
+    "tip_force", "tip_geometry", "wedge_force",
 ]

@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 from twin.params import Spec, load_params
 from twin.resources import data_path
@@ -71,8 +72,7 @@ def load_contact_setup(path: str | Path | None = None) -> tuple[BucketGeometry, 
     return bucket, params
 
 
-@dataclass(frozen=True, slots=True)
-class TipGeometry:
+class TipGeometry(NamedTuple):
     """The tip against the surface ahead of it (SI).
 
     depth: perpendicular depth below the surface ahead (m, <= 0 out of the soil);
@@ -82,7 +82,7 @@ class TipGeometry:
     rake: angle between the lip and the surface behind the tip (rad, before clamping);
     slope: surface angle rising in the travel direction (rad); face_leading: the lip face
     (cavity side) moves first, so swept soil enters the bucket; face_elevation: elevation
-    of the face normal f (rad).
+    of the face normal f (rad). Immutable (a named tuple: one is built at every step).
     """
 
     depth: float
@@ -133,14 +133,13 @@ def depth_ramp(depth: float, ramp_depth: float) -> float:
     return s * s * (3.0 - 2.0 * s)
 
 
-@dataclass(frozen=True, slots=True)
-class TipForce:
+class TipForce(NamedTuple):
     """Force of the soil on the bucket at the tip, world digging plane (N), and its parts.
 
     fx, fz: total (N). wedge: the Reece wedge (forces of the blade on the soil, terrain
     frame, before ramp and speed factors), None out of the soil. penetration: edge bearing
     force before factors (N). ramp, wedge_scale, penetration_scale: the smoothing factors
-    (-). surcharge (Pa).
+    (-). surcharge (Pa). Immutable (a named tuple: one is built at every step).
     """
 
     fx: float
@@ -247,8 +246,10 @@ class SoilContact:
 
     def step(self, x: float, z: float, vx: float, vz: float, lip_angle: float) -> TipForce:
         """Advance the contact to the tip state (x, z) (m), (vx, vz) (m/s), lip angle (rad)."""
-        force = self.force(x, z, vx, vz, lip_angle)
-        geom = force.geometry
+        geom = tip_geometry(self.terrain, x, z, vx, vz, lip_angle)
+        mob = self._mobilisation(x, z, geom)  # what force() computes; needed below too
+        force = tip_force(self.soil, self.bucket, self.params, geom,
+                          self.fill.heap_surcharge(self.params.heap_angle), mob)
         in_soil = geom.depth > 0.0
         if in_soil and self._last is not None:
             cs, sn = math.cos(geom.surface_angle), math.sin(geom.surface_angle)
@@ -258,7 +259,6 @@ class SoilContact:
         if not in_soil:
             self.fill.leave_heap()
         self.terrain.cut(x, z)
-        mob = self._mobilisation(x, z, geom)
         if mob is not None:
             self._mob = mob
         self._last = (x, z)

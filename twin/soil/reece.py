@@ -24,11 +24,15 @@ published forms:
   wedge's frame; solving the same force balance with tilted gravity multiplies the weight
   and surcharge terms by ``S = cos alpha + sin alpha cot(beta + phi)``, the factor of
   Luengo, Singh & Cannon (IROS 1998) in their N_w and N_q. S = 1 on level ground.
-* the failure angle beta is the one that minimises P (McKyes' trial wedges): a bounded,
-  deterministic grid search refined by Brent's method. Eq. 4.5 ("the critical value of the
-  cutting angle", formula not printed) is read as the classical Rankine failure angle
-  beta = 45 deg - phi/2, which the search returns for a smooth vertical blade in
-  cohesionless soil.
+* the failure angle beta is the one that minimises P (McKyes' trial wedges) on the
+  admissible interval. P / (w d) is a ratio of a quadratic to a linear polynomial in
+  u = cot beta, so the minimum is in closed form (one square root, :class:`WedgeSolver`).
+  Until revision 53fcee2 it was searched numerically (9 trial wedges, then Brent's method to
+  1e-8 rad); the forces of the two agree to 1.5e-15 of the largest force over the recorded
+  dig cycles and to 3e-13 relative at worst over 20 000 random wedges (tests/soil).
+  Eq. 4.5 ("the critical value of the cutting angle", formula not printed) is read as the
+  classical Rankine failure angle beta = 45 deg - phi/2, which the minimum is for a smooth
+  vertical blade in cohesionless soil.
 * eqs. 4.6-4.7, the components of the blade force in the terrain frame (McKyes 1985
   ch. 4, force balance of the wedge): P acts at delta from the blade normal; the adhesion
   force ``C_a = c_a w d / sin rho`` acts along the blade::
@@ -38,14 +42,15 @@ published forms:
 
   H and V are the forces of the blade ON the soil; the soil pushes the bucket with -H, -V.
 
-Everything here is a pure function of floats (no arrays per call), cheap enough to run at
-every 1 ms step of the co-simulation.
+Everything here is a pure function of floats (no arrays per call; :class:`WedgeSolver` only
+holds a soil's constants), cheap enough to run at every 1 ms step of the co-simulation.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from functools import lru_cache
+from typing import NamedTuple
 
 from twin.soil.properties import SoilProperties
 
@@ -61,16 +66,9 @@ BETA_SPAN_MIN = 3.0 * DEG
 RAKE_MIN = 5.0 * DEG
 #: terrain slopes beyond this are clamped (steeper faces are not stable in any soil here)
 SLOPE_MAX = 45.0 * DEG
-#: trial wedges of the bracketing grid. P(beta) was found unimodal on the admissible interval
-#: (20 000 random soils, rakes, depths, surcharges and slopes, 4001-point grids; the tests
-#: repeat a smaller check), so a coarse grid brackets the minimum and Brent refines it.
-GRID_POINTS = 9
-_CGOLD = (3.0 - math.sqrt(5.0)) / 2.0  # golden-section fraction
-_BETA_TOL = 1e-8  # rad
 
 
-@dataclass(frozen=True, slots=True)
-class NFactors:
+class NFactors(NamedTuple):
     """McKyes' N-factors (-) at one (rake, beta) and the slope factor S (-)."""
 
     n_gamma: float
@@ -80,8 +78,7 @@ class NFactors:
     slope_factor: float
 
 
-@dataclass(frozen=True, slots=True)
-class WedgeForce:
+class WedgeForce(NamedTuple):
     """The wedge solution at one depth and rake (SI units).
 
     force: P (N), resultant of normal pressure and friction of the blade on the soil
@@ -89,6 +86,9 @@ class WedgeForce:
     eqs. 4.6-4.7, force of the blade on the soil in the terrain frame (along the travel
     direction, along the outward normal). beta: failure angle (rad); depth (m); rake (rad,
     the value used after clamping); width (m); surcharge q (Pa); slope alpha (rad).
+
+    Immutable; a named tuple rather than a frozen dataclass because one is built at every
+    1 ms step in the soil (built positionally: 0.4 us, a 15-field frozen dataclass 2.1 us).
     """
 
     force: float
@@ -116,17 +116,18 @@ class WedgeForce:
 def n_factors(rake: float, beta: float, phi: float, delta: float,
               slope: float = 0.0) -> NFactors:
     """Eqs. 4.2-4.4 (McKyes' form) at rake ``rake`` and failure angle ``beta`` (rad)."""
+    return NFactors(*_n_factor_values(rake, beta, phi, delta, slope))
+
+
+def _n_factor_values(rake: float, beta: float, phi: float, delta: float,
+                     slope: float) -> tuple[float, float, float, float, float]:
+    """(N_gamma, N_c, N_a, N_q, S) of :func:`n_factors` as a plain tuple (no object per call)."""
     cot_bp = 1.0 / math.tan(beta + phi)
     cot_r = 1.0 / math.tan(rake)
     cot_b = 1.0 / math.tan(beta)
     d = math.cos(rake + delta) + math.sin(rake + delta) * cot_bp
-    return NFactors(
-        n_gamma=(cot_r + cot_b) / (2.0 * d),
-        n_c=(1.0 + cot_b * cot_bp) / d,
-        n_a=(1.0 - cot_r * cot_bp) / d,
-        n_q=(cot_r + cot_b) / d,
-        slope_factor=math.cos(slope) + math.sin(slope) * cot_bp,
-    )
+    return ((cot_r + cot_b) / (2.0 * d), (1.0 + cot_b * cot_bp) / d, (1.0 - cot_r * cot_bp) / d,
+            (cot_r + cot_b) / d, math.cos(slope) + math.sin(slope) * cot_bp)
 
 
 def rankine_failure_angle(phi: float) -> float:
@@ -154,93 +155,129 @@ def beta_interval(rake: float, phi: float, delta: float) -> tuple[float, float]:
     return BETA_MIN, hi
 
 
-def _per_width_per_depth(beta: float, k_weight: float, c: float, ca: float, rake: float,
-                         phi: float, delta: float, slope: float) -> float:
-    """P / (w d) (Pa) at one beta; k_weight = gamma d / 2 + q (the two terms sharing N_q)."""
-    cot_bp = 1.0 / math.tan(beta + phi)
-    cot_b = 1.0 / math.tan(beta)
-    cot_r = 1.0 / math.tan(rake)
-    d = math.cos(rake + delta) + math.sin(rake + delta) * cot_bp
-    s = math.cos(slope) + math.sin(slope) * cot_bp
-    return (k_weight * (cot_r + cot_b) * s + c * (1.0 + cot_b * cot_bp)
-            + ca * (1.0 - cot_r * cot_bp)) / d
+class WedgeSolver:
+    """Reece's wedge (eqs. 4.1-4.7) for one soil: what depends on the soil alone computed once.
+
+    A fixed description (no run state). :func:`wedge_force` and :func:`failure_angle` use one
+    per soil (cached); a caller solving many wedges in one soil may hold its own.
+
+    The failure angle in closed form. With u = cot beta and
+    cot(beta + phi) = (u cos phi - sin phi) / (u sin phi + cos phi), multiplying the
+    numerator and D of McKyes' form (eqs. 4.1-4.4) by u sin phi + cos phi (> 0 on the
+    admissible interval, beta + phi < pi) makes the force a quadratic over a linear
+    polynomial in u::
+
+        P / (w d) = (A u^2 + B u + C) / (D u + E)
+        A = K sin(phi + alpha) + c cos phi
+        B = K (cos(phi + alpha) + cot rho sin(phi + alpha)) + c_a (sin phi - cot rho cos phi)
+        C = K cot rho cos(phi + alpha) + c cos phi + c_a (cos phi + cot rho sin phi)
+        D = sin(rho + delta + phi),  E = cos(rho + delta + phi)
+
+    with K = gamma d / 2 + q (the two terms sharing N_q; the weight term
+    K (cot rho + u)(sin(phi + alpha) u + cos(phi + alpha)) carries the slope factor S, the
+    cohesion term is c cos phi (1 + u^2) = c cos phi / sin^2 beta as in the sine form of the
+    force balance). With y = D u + E (> 0: sin(rho + delta + beta + phi) / sin beta),
+    polynomial division gives P / (w d) = (A / D^2) y + const + R / y with
+    R = (A E^2 - B E D + C D^2) / D^2. For A > 0 and R > 0 it is convex in y, least at
+    y* = sqrt(R D^2 / A); u is monotone in y, so u* = (y* - E) / D clamped to the admissible
+    interval is the constrained minimum. Otherwise it is monotone or concave in y > 0 and the
+    minimum is at the end of the interval with the lower force.
+    """
+
+    __slots__ = ("soil", "_phi", "_delta", "_cos_phi", "_sin_phi", "_rake_max", "_u_max",
+                 "_half_gamma", "_c_cos", "_adhesion")
+
+    def __init__(self, soil: SoilProperties) -> None:
+        self.soil = soil
+        self._phi, self._delta = soil.friction_angle, soil.interface_friction_angle
+        self._cos_phi, self._sin_phi = math.cos(self._phi), math.sin(self._phi)
+        self._rake_max = max_rake(self._phi, self._delta)
+        self._u_max = 1.0 / math.tan(BETA_MIN)  # cot of the smallest failure angle
+        self._half_gamma = 0.5 * soil.unit_weight
+        self._c_cos = soil.cohesion * self._cos_phi
+        self._adhesion = soil.adhesion
+
+    def cot_failure_angle(self, depth: float, rake: float, surcharge: float = 0.0,
+                          slope: float = 0.0) -> float:
+        """cot beta (-) of the minimum-force wedge; ``rake`` (rad) must be admissible."""
+        return self._cot_beta(depth, rake, 1.0 / math.tan(rake), surcharge, slope)
+
+    def _cot_beta(self, depth: float, rake: float, cot_r: float, surcharge: float,
+                  slope: float) -> float:
+        """cot beta of the minimum (class docstring); cot_r = cot rake, passed to share it."""
+        k = self._half_gamma * max(depth, 1e-6) + surcharge  # defined in the limit d -> 0 too
+        cos_phi, sin_phi, ca, c_cos = self._cos_phi, self._sin_phi, self._adhesion, self._c_cos
+        cos_pa, sin_pa = math.cos(self._phi + slope), math.sin(self._phi + slope)
+        A = k * sin_pa + c_cos
+        B = k * (cos_pa + cot_r * sin_pa) + ca * (sin_phi - cot_r * cos_phi)
+        C = k * cot_r * cos_pa + c_cos + ca * (cos_phi + cot_r * sin_phi)
+        rdp = rake + self._delta + self._phi
+        D, E = math.sin(rdp), math.cos(rdp)
+        # the admissible interval (beta_interval) in u = cot beta, which falls as beta rises
+        u_lo = 1.0 / math.tan(min(BETA_MAX, math.pi - rdp - BETA_MARGIN))
+        u_hi = self._u_max
+        r_d2 = (A * E - B * D) * E + C * D * D  # R D^2
+        if A > 0.0 and r_d2 > 0.0:
+            return min(max((math.sqrt(r_d2 / A) - E) / D, u_lo), u_hi)
+        f_lo = ((A * u_lo + B) * u_lo + C) / (D * u_lo + E)
+        f_hi = ((A * u_hi + B) * u_hi + C) / (D * u_hi + E)
+        return u_lo if f_lo <= f_hi else u_hi
+
+    def solve(self, width: float, depth: float, rake: float, surcharge: float = 0.0,
+              slope: float = 0.0) -> WedgeForce:
+        """:func:`wedge_force` in this soil (same arguments and units)."""
+        rho = min(max(rake, RAKE_MIN), self._rake_max)
+        alpha = min(max(slope, -SLOPE_MAX), SLOPE_MAX)
+        q = max(surcharge, 0.0)
+        cot_r = 1.0 / math.tan(rho)
+        u = self._cot_beta(depth, rho, cot_r, q, alpha)
+        # eqs. 4.2-4.4 with cot beta = u itself and cot(beta + phi) from it
+        cot_bp = (u * self._cos_phi - self._sin_phi) / (u * self._sin_phi + self._cos_phi)
+        sin_rd, cos_rd = math.sin(rho + self._delta), math.cos(rho + self._delta)
+        dd = cos_rd + sin_rd * cot_bp
+        n_gamma = (cot_r + u) / (2.0 * dd)
+        n_c = (1.0 + u * cot_bp) / dd
+        n_a = (1.0 - cot_r * cot_bp) / dd
+        n_q = (cot_r + u) / dd
+        s = math.cos(alpha) + math.sin(alpha) * cot_bp
+        soil = self.soil
+        d = max(depth, 0.0)
+        p = width * d * (soil.unit_weight * d * n_gamma * s + soil.cohesion * n_c
+                         + soil.adhesion * n_a + q * n_q * s)
+        sin_r = math.sin(rho)
+        c_a = soil.adhesion * width * d / sin_r
+        return WedgeForce(p, c_a, p * sin_rd + c_a * math.cos(rho), p * cos_rd - c_a * sin_r,
+                          math.atan2(1.0, u), n_gamma, n_c, n_a, n_q, s, d, rho, width, q,
+                          alpha)
+
+
+_SOLVERS: dict[int, WedgeSolver] = {}
+
+
+def solver_for(soil: SoilProperties) -> WedgeSolver:
+    """The :class:`WedgeSolver` of ``soil``, built once per soil object.
+
+    Keyed by identity, not by value: hashing the soil's fields at every 1 ms step costs
+    0.5 us, an eighth of the solution. The cache holds each soil, so no other object can take
+    its id while it is cached.
+    """
+    solver = _SOLVERS.get(id(soil))
+    if solver is None:
+        if len(_SOLVERS) >= 64:  # bound the cache; a run uses one soil
+            _SOLVERS.clear()
+        solver = _SOLVERS[id(soil)] = WedgeSolver(soil)
+    return solver
 
 
 def failure_angle(soil: SoilProperties, depth: float, rake: float, surcharge: float = 0.0,
                   slope: float = 0.0) -> float:
     """The failure-plane angle beta (rad) that minimises P (McKyes' trial wedges).
 
-    ``rake`` must be admissible (see :func:`clamp_rake`). A grid of GRID_POINTS trial
-    wedges over the admissible interval brackets the minimum, then Brent's method narrows
-    it to about 1e-8 rad. Deterministic: the same inputs give the same beta bit for bit.
+    ``rake`` must be admissible (see :func:`clamp_rake`). The minimum over the admissible
+    interval (:func:`beta_interval`) in closed form (:class:`WedgeSolver`). Deterministic:
+    the same inputs give the same beta bit for bit.
     """
-    phi, delta = soil.friction_angle, soil.interface_friction_angle
-    d_eff = max(depth, 1e-6)  # the minimiser is defined in the limit d -> 0 too
-    k_weight = 0.5 * soil.unit_weight * d_eff + surcharge
-    args = (k_weight, soil.cohesion, soil.adhesion, rake, phi, delta, slope)
-    lo, hi = beta_interval(rake, phi, delta)
-    step = (hi - lo) / (GRID_POINTS - 1)
-    k_best, f_best = 0, math.inf
-    for k in range(GRID_POINTS):
-        f = _per_width_per_depth(lo + k * step, *args)
-        if f < f_best:
-            k_best, f_best = k, f
-    a = lo + max(k_best - 1, 0) * step
-    b = lo + min(k_best + 1, GRID_POINTS - 1) * step
-    return _brent(a, lo + k_best * step, b, f_best, args)
-
-
-def _brent(a: float, x: float, b: float, fx: float, args: tuple) -> float:
-    """Brent's minimisation (golden sections + parabolic steps) of P/(w d) on [a, b].
-
-    Starts from the best grid point x (value fx); the standard algorithm of Brent (1973),
-    "Algorithms for Minimization without Derivatives", ch. 5, with an absolute tolerance.
-    """
-    w = v = x
-    fw = fv = fx
-    d = e = 0.0
-    tol1 = _BETA_TOL
-    tol2 = 2.0 * tol1
-    while True:
-        m = 0.5 * (a + b)
-        if abs(x - m) <= tol2 - 0.5 * (b - a):
-            return x
-        golden = True
-        if abs(e) > tol1:  # try a parabola through x, w, v
-            r = (x - w) * (fx - fv)
-            q = (x - v) * (fx - fw)
-            p = (x - v) * q - (x - w) * r
-            q = 2.0 * (q - r)
-            if q > 0.0:
-                p = -p
-            q = abs(q)
-            e_old, e = e, d
-            if abs(p) < abs(0.5 * q * e_old) and q * (a - x) < p < q * (b - x):
-                d = p / q
-                u = x + d
-                if u - a < tol2 or b - u < tol2:
-                    d = tol1 if x < m else -tol1
-                golden = False
-        if golden:
-            e = (b - x) if x < m else (a - x)
-            d = _CGOLD * e
-        u = x + (d if abs(d) >= tol1 else (tol1 if d > 0.0 else -tol1))
-        fu = _per_width_per_depth(u, *args)
-        if fu <= fx:
-            if u < x:
-                b = x
-            else:
-                a = x
-            v, fv, w, fw, x, fx = w, fw, x, fx, u, fu
-        else:
-            if u < x:
-                a = u
-            else:
-                b = u
-            if fu <= fw or w == x:
-                v, fv, w, fw = w, fw, u, fu
-            elif fu <= fv or v in (x, w):
-                v, fv = u, fu
+    return math.atan2(1.0, solver_for(soil).cot_failure_angle(depth, rake, surcharge, slope))
 
 
 def wedge_force(soil: SoilProperties, width: float, depth: float, rake: float,
@@ -252,27 +289,10 @@ def wedge_force(soil: SoilProperties, width: float, depth: float, rake: float,
     surface above the wedge, slope alpha (rad, surface rising in the travel direction,
     clamped to +-45 deg).
     """
-    phi, delta = soil.friction_angle, soil.interface_friction_angle
-    rho = clamp_rake(rake, phi, delta)
-    alpha = min(max(slope, -SLOPE_MAX), SLOPE_MAX)
-    q = max(surcharge, 0.0)
-    beta = failure_angle(soil, depth, rho, q, alpha)
-    nf = n_factors(rho, beta, phi, delta, alpha)
-    d = max(depth, 0.0)
-    p = width * d * (soil.unit_weight * d * nf.n_gamma * nf.slope_factor + soil.cohesion * nf.n_c
-                     + soil.adhesion * nf.n_a + q * nf.n_q * nf.slope_factor)
-    c_a = soil.adhesion * width * d / math.sin(rho)
-    return WedgeForce(
-        force=p,
-        adhesion_force=c_a,
-        horizontal=p * math.sin(rho + delta) + c_a * math.cos(rho),
-        vertical=p * math.cos(rho + delta) - c_a * math.sin(rho),
-        beta=beta, n_gamma=nf.n_gamma, n_c=nf.n_c, n_a=nf.n_a, n_q=nf.n_q,
-        slope_factor=nf.slope_factor, depth=d, rake=rho, width=width, surcharge=q,
-        slope=alpha,
-    )
+    return solver_for(soil).solve(width, depth, rake, surcharge, slope)
 
 
+@lru_cache(maxsize=64)  # a run has one soil: computed once instead of at every step
 def bearing_factors(phi: float) -> tuple[float, float, float]:
     """Strip-footing bearing-capacity factors (N_c, N_q, N_gamma) (-).
 

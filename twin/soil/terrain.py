@@ -80,6 +80,18 @@ class Terrain:
         z0 = float(self._z[i])
         return z0 + t * (float(self._z[i + 1]) - z0)
 
+    def heights_at(self, xs: ArrayLike) -> np.ndarray:
+        """Surface heights (m) at the stations ``xs`` (m, finite): :meth:`height` for an array.
+
+        The same floating-point operations as :meth:`height`, so the same values bit for bit,
+        without a Python call per station (the run log samples 200 stations at 10 Hz).
+        """
+        s = (np.asarray(xs, dtype=float) - self.x0) / self.dx
+        i = np.clip(np.floor(s).astype(np.intp), 0, self._z.size - 2)
+        t = np.clip(s - i, 0.0, 1.0)  # beyond the ends the end height is held
+        z0 = self._z[i]
+        return z0 + t * (self._z[i + 1] - z0)
+
     def slope(self, x: float) -> float:
         """Surface angle (rad, rising with x positive) of the segment under ``x``."""
         s = (x - self.x0) / self.dx

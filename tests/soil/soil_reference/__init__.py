@@ -1,0 +1,8 @@
+"""The soil contact as it was at revision 53fcee2 (before the closed-form failure angle).
+
+``reece.py``, ``contact.py``, ``terrain.py`` and ``fill.py`` are
+``git show 53fcee2:twin/soil/<m>.py`` with only the ``twin.soil.<m>`` imports pointed here
+(and sorted): the reference (old path) of ``test_soil_equivalence.py`` and
+``tools/bench_soil.py``. Do not edit them: they are the record of what the twin computed,
+the failure angle by a 9-point grid of trial wedges refined by Brent's method to 1e-8 rad.
+"""
