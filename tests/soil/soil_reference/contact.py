@@ -30,11 +30,11 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from soil_reference.fill import BucketFill, BucketGeometry, lip_frame
 from soil_reference.reece import WedgeForce, penetration_force, wedge_force
 from soil_reference.terrain import Terrain
 from twin.params import Spec, load_params
 from twin.resources import data_path
+from twin.soil.fill import BucketFill, BucketGeometry, lip_frame
 from twin.soil.properties import SoilProperties
 
 CONTACT_SCHEMA: dict[str, Spec] = {
