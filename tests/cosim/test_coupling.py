@@ -7,7 +7,8 @@ Targets (issue #4): cylinder pressures within 2 % of their peak and joint angles
 0.2 deg of the reference everywhere, and halving the macro step changes them by less.
 
 Measured (1 ms macro step): joints within 0.055 deg, pressures within 1.73 % of peak (worst
-at 10.27 s, bucket head, in the 0 -> -50 % retraction ramp), 0.63 % at the 99th percentile.
+at 10.27 s on the arm's rod side, after its -50 -> 0 % valve step at 10 s), 0.63 % at the 99th
+percentile.
 1 ms against 0.5 ms: 0.036 deg and 0.89 %. (At 2 ms the pressures are 4.1 % off: the
 scheme is first order in the exchange.) Until the step count fixed the clock, summed time
 (2500 x 1 ms = 2.4999999999998 s) applied Table 7.10's 2.5 s valve step one step late and
