@@ -166,7 +166,42 @@ def test_json_output_has_estimates_sigmas_and_figures(log, capsys, tmp_path):
     assert set(data["nrmse_pct"]["before"]) == {"swash", "p_pump"}
 
 
+def _split_csv(text: str) -> tuple[list[str], list[list[str]]]:
+    """Comment and header lines, then the data cells as printed."""
+    lines = text.splitlines()
+    head = [ln for ln in lines if ln.startswith("#")] + [next(ln for ln in lines
+                                                          if not ln.startswith("#"))]
+    return head, [ln.split(",") for ln in lines[len(head):]]
+
+
+def _last_digit(cell: str) -> float:
+    """One unit in the last printed decimal place of ``cell`` ("19.24" -> 0.01)."""
+    return 10.0 ** -(len(cell) - cell.index(".") - 1) if "." in cell else 1.0
+
+
 @pytest.mark.slow
 def test_the_shipped_sample_log_is_what_the_generator_makes():
-    """The log must be remade (tools/make_synthetic_field_log.py) when the model changes."""
-    assert generator().make_csv() == SAMPLE.read_text()
+    """The log must be remade (tools/make_synthetic_field_log.py) when the model changes.
+
+    Byte identity holds only on the machine that wrote it: a fresh environment (other
+    compiler flags for the CasADi C code, another NumPy build) moves a handful of values
+    across a rounding boundary of their last printed digit (measured on a clean clone:
+    34 of 32 450 cells, each by one unit). So the header must be identical, every cell
+    within one unit of its last printed digit, and at most 0.5 % of the cells may differ.
+    A model change smaller than that is one the sample cannot show at its printed
+    precision, so the calibration tests that read it are not affected by it."""
+    head_new, rows_new = _split_csv(generator().make_csv())
+    head_old, rows_old = _split_csv(SAMPLE.read_text())
+    assert head_new == head_old
+    assert len(rows_new) == len(rows_old)
+    differing = 0
+    for i, (rn, ro) in enumerate(zip(rows_new, rows_old, strict=True)):
+        assert len(rn) == len(ro), f"row {i}"
+        for a, b in zip(rn, ro, strict=True):
+            if a == b:
+                continue
+            differing += 1
+            assert b != "" and a != "", f"row {i}: {a!r} vs {b!r} (a gap moved)"
+            assert abs(float(a) - float(b)) <= 1.0001 * _last_digit(b), f"row {i}: {a} vs {b}"
+    cells = sum(len(r) for r in rows_old)
+    assert differing <= 0.005 * cells, f"{differing} of {cells} cells differ"
