@@ -43,6 +43,7 @@ def test_bundled_files_load_in_si():
     assert BUCKET.width == pytest.approx(0.75)
     assert BUCKET.heaped_capacity == pytest.approx(0.30)
     assert BUCKET.edge_thickness == pytest.approx(0.025)
+    assert BUCKET.blade_length == pytest.approx(0.40)
     assert PARAMS.ramp_depth == pytest.approx(0.005)
     assert PARAMS.speed_scale == pytest.approx(0.005)
 
@@ -119,6 +120,22 @@ def test_steady_drag_force_is_the_wedge_reaction():
     # moving back along its own trench, nothing is ahead of the blade
     back = contact.step(2.5 + 0.3 * DT, -0.3, 0.3, 0.0, LIP_60)
     assert back.fx == 0.0 and back.fz == 0.0
+
+
+def test_shallow_drag_in_clay_has_the_adhesion_of_the_bucket_blade():
+    """At 10 deg rake and 0.2 m the wedge's face is 1.15 m long, the bucket's blade 0.4 m: the
+    contact's force is the wedge reaction with the adhesion over the blade (c_a w L = 4.2 kN),
+    not over the face (12.1 kN)."""
+    soil = load_soil("clay")
+    lip = math.radians(10.0)
+    f = drag(SoilContact(soil, Terrain.flat(-1.0, 4.0)), 3.0, 2.5, -0.2, lip=lip)[-1]
+    assert f.geometry.rake == pytest.approx(lip)
+    ref = wedge_force(soil, BUCKET.width, 0.2, lip, blade_length=BUCKET.blade_length)
+    assert f.wedge.adhesion_force == pytest.approx(14e3 * 0.75 * 0.4, rel=1e-12)
+    assert wedge_force(soil, BUCKET.width, 0.2, lip).adhesion_force == pytest.approx(12094,
+                                                                                    rel=1e-3)
+    assert f.fx == pytest.approx(ref.horizontal, rel=1e-9)
+    assert f.fz == pytest.approx(-ref.vertical, rel=1e-9)
 
 
 def test_trench_stays_cut_and_second_pass_is_free():

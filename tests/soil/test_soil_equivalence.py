@@ -3,7 +3,9 @@
 The old path is ``soil_reference`` (the code of revision 53fcee2: 9 trial wedges refined by
 Brent's method to 1e-8 rad). The tip states are those of whole dig cycles (clay and dense
 sand at 1500 r/min, every 1 ms step from just before the bucket enters the soil to after it
-leaves), recorded once from runs by ``record_dig_tip_states.py``.
+leaves), recorded once from runs by ``record_dig_tip_states.py``. The old path had McKyes'
+unbounded blade, so the new one is compared with ``blade_length`` infinite; what the bucket's
+finite blade changes is tested in test_soil_reece.py.
 
 Tolerances, and what was measured when they were set:
 * tip force fx, fz and wedge forces P, H, V: within 1e-12 of the cycle's largest value
@@ -14,6 +16,7 @@ Tolerances, and what was measured when they were set:
 * depth, fill and the trench: identical (they do not depend on the force).
 """
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -38,7 +41,9 @@ def cycle(request):
     case = soil_case(name + ".toml")
     assert case[0].name == request.param == str(data["soil"])
     tip = data["tip"].astype(float)
-    return data, replay(case, tip), replay(case, tip, SoilContact, Terrain)
+    soil, terrain, (bucket, params) = case
+    unbounded = (soil, terrain, (dataclasses.replace(bucket, blade_length=math.inf), params))
+    return data, replay(case, tip), replay(unbounded, tip, SoilContact, Terrain)
 
 
 def test_reference_still_gives_the_recorded_outputs(cycle):

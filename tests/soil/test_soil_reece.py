@@ -305,3 +305,71 @@ def test_search_finds_the_global_minimum_for_random_soils():
         grid = np.linspace(lo, hi, 2001)
         trial = np.array([p_equilibrium(soil, b, rho, d, q) for b in grid])
         assert res.force <= trial.min() * (1 + 1e-12)
+
+
+# Finite blade (bucket.blade_length): the adhesion acts on the blade length in contact,
+# min(d / sin rho, L), not on McKyes' face d / sin rho. Hand calculation, clay (c_a 14 kPa)
+# at d = 0.2 m, rho = 5 deg, L = 0.4 m:
+#   d / sin rho = 0.2 / 0.087156 = 2.2947 m > L: the blade is 0.4 m long
+#   Ca  = c_a w L = 14000 * 0.75 * 0.4                 = 4200.0 N  (unbounded: 24 094 N)
+#   c_a' = c_a L sin rho / d = 14000 * 0.4 * 0.087156 / 0.2 = 2440.4 Pa over d / sin rho
+# so P is the sine-form balance with Ca = 4200 N, minimised over beta.
+BLADE = 0.40  # m, twin/data/soil_contact.toml
+
+
+def p_equilibrium_blade(soil: SoilProperties, beta: float, rho: float, d: float,
+                        blade: float) -> float:
+    """p_equilibrium with the adhesion over min(d / sin rho, blade) (independent code)."""
+    phi, dl = soil.friction_angle, soil.interface_friction_angle
+    weight = 0.5 * soil.unit_weight * d * W * d * (1 / math.tan(rho) + 1 / math.tan(beta))
+    coh = soil.cohesion * W * d / math.sin(beta)
+    adh = soil.adhesion * W * min(d / math.sin(rho), blade)
+    return ((weight * math.sin(beta + phi) + coh * math.cos(phi)
+             - adh * math.cos(rho + beta + phi)) / math.sin(rho + dl + beta + phi))
+
+
+def test_finite_blade_hand_calculation():
+    clay, rho, d = SOILS["clay"], math.radians(5.0), 0.2
+    res = wedge_force(clay, W, d, rho, blade_length=BLADE)
+    assert res.adhesion_force == pytest.approx(4200.0, rel=1e-12)
+    unbounded = wedge_force(clay, W, d, rho)
+    assert unbounded.adhesion_force == pytest.approx(24094.0, rel=1e-4)
+    # brute force over beta (0.01 deg grid, refined) of the independent balance
+    grid = [math.radians(0.01 * k) for k in range(100, 8900)]
+    p_min = min(p_equilibrium_blade(clay, b, rho, d, BLADE) for b in grid)
+    assert res.force == pytest.approx(p_min, rel=1e-6)
+    assert res.horizontal == pytest.approx(
+        res.force * math.sin(rho + clay.interface_friction_angle) + 4200.0 * math.cos(rho),
+        rel=1e-12)
+
+
+@pytest.mark.parametrize("name", sorted(SOILS))
+def test_finite_blade_changes_only_the_adhesion_of_long_faces(name):
+    """Where the wedge's face is shorter than the blade the result is McKyes' bit for bit,
+    where it is longer the adhesion force is c_a w L; the force is continuous at d = L sin rho."""
+    soil = SOILS[name]
+    for rho_deg in (5.0, 10.0, 20.0, 45.0, 90.0):
+        rho = math.radians(rho_deg)
+        for d in (0.02, 0.05, 0.1, 0.2, 0.3, 0.5):
+            short = d / math.sin(rho) <= BLADE
+            a, b = wedge_force(soil, W, d, rho, blade_length=BLADE), wedge_force(soil, W, d, rho)
+            if short or soil.adhesion == 0.0:
+                assert a == b
+            else:
+                assert a.adhesion_force == pytest.approx(soil.adhesion * W * BLADE, rel=1e-12)
+        d_edge = BLADE * math.sin(rho)
+        below = wedge_force(soil, W, d_edge * (1 - 1e-9), rho, blade_length=BLADE)
+        above = wedge_force(soil, W, d_edge * (1 + 1e-9), rho, blade_length=BLADE)
+        assert above.force == pytest.approx(below.force, rel=1e-6, abs=1e-6)
+
+
+def test_finite_blade_force_rises_with_depth_at_every_rake():
+    """With the blade's adhesion bounded, the resistance H rises with depth in clay at every
+    rake, the 5 deg of the clamp included (measured over the recorded clay dig cycle: the
+    largest adhesion force falls from 15.4 kN to the 4.2 kN of a 0.4 m blade, and P < 0
+    from 4.7 % to 0.8 % of the steps in the soil)."""
+    clay = SOILS["clay"]
+    for rho_deg in (5.0, 10.0, 20.0, 45.0, 90.0, 120.0):
+        h = [wedge_force(clay, W, d, math.radians(rho_deg), blade_length=BLADE).horizontal
+             for d in (0.02, 0.05, 0.1, 0.2, 0.3, 0.5)]
+        assert all(y > x for x, y in zip(h, h[1:], strict=False)), rho_deg

@@ -46,6 +46,7 @@ CONTACT_SCHEMA: dict[str, Spec] = {
     "bucket.centroid_across_lip": Spec("length"),
     "bucket.hold_full_tilt": Spec("angle", min=-math.pi / 2, max=math.pi / 2),
     "bucket.hold_empty_tilt": Spec("angle", min=-math.pi / 2, max=math.pi / 2),
+    "bucket.blade_length": Spec("length", positive=True, required=False),
     "contact.ramp_depth": Spec("length", positive=True),
     "contact.speed_scale": Spec("speed", positive=True),
     "contact.heap_angle": Spec("angle", positive=True, max=math.radians(60.0)),
@@ -168,7 +169,8 @@ def tip_force(soil: SoilProperties, bucket: BucketGeometry, params: ContactParam
     """
     if geom.depth <= 0.0:  # no wedge: skip the failure-angle search
         return TipForce(0.0, 0.0, None, 0.0, 0.0, 0.0, 0.0, surcharge, geom)
-    wedge = wedge_force(soil, bucket.width, geom.depth, geom.rake, surcharge, geom.slope)
+    wedge = wedge_force(soil, bucket.width, geom.depth, geom.rake, surcharge, geom.slope,
+                        bucket.blade_length)
     pen = penetration_force(soil, bucket.width, geom.depth, bucket.edge_thickness)
     ramp = depth_ramp(geom.depth, params.ramp_depth)
     cs, sn = math.cos(geom.surface_angle), math.sin(geom.surface_angle)

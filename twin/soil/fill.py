@@ -29,7 +29,10 @@ class BucketGeometry:
     edge_thickness: thickness of the cutting edge seen by the soil when it penetrates (m);
     centroid_along_lip, centroid_across_lip: centroid of the contents from the tip along b
     and along f (m); hold_full_tilt, hold_empty_tilt: elevation of f (rad) at or above which
-    the heaped capacity is held, and at or below which nothing is held (linear between).
+    the heaped capacity is held, and at or below which nothing is held (linear between);
+    blade_length: length of lip plate and flat bottom the cut soil slides along from the
+    cutting edge (m), over which the soil-tool adhesion acts (infinite: McKyes' blade, as
+    long as the wedge's face).
     """
 
     width: float
@@ -39,6 +42,7 @@ class BucketGeometry:
     centroid_across_lip: float
     hold_full_tilt: float
     hold_empty_tilt: float
+    blade_length: float = math.inf
 
     def capacity_at(self, face_elevation: float) -> float:
         """Loose volume (m^3) the bucket holds with its face normal at ``face_elevation`` (rad)."""

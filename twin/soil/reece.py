@@ -82,10 +82,11 @@ class WedgeForce(NamedTuple):
     """The wedge solution at one depth and rake (SI units).
 
     force: P (N), resultant of normal pressure and friction of the blade on the soil
-    (eq. 4.1); adhesion_force: C_a (N) along the blade; horizontal, vertical: H and V (N) of
-    eqs. 4.6-4.7, force of the blade on the soil in the terrain frame (along the travel
-    direction, along the outward normal). beta: failure angle (rad); depth (m); rake (rad,
-    the value used after clamping); width (m); surcharge q (Pa); slope alpha (rad).
+    (eq. 4.1); adhesion_force: C_a = c_a w min(d / sin rho, L) (N) along the blade;
+    horizontal, vertical: H and V (N) of eqs. 4.6-4.7, force of the blade on the soil in the
+    terrain frame (along the travel direction, along the outward normal). beta: failure
+    angle (rad); depth (m); rake (rad, the value used after clamping); width (m); surcharge
+    q (Pa); slope alpha (rad).
 
     Immutable; a named tuple rather than a frozen dataclass because one is built at every
     1 ms step in the soil (built positionally: 0.4 us, a 15-field frozen dataclass 2.1 us).
@@ -198,15 +199,29 @@ class WedgeSolver:
         self._adhesion = soil.adhesion
 
     def cot_failure_angle(self, depth: float, rake: float, surcharge: float = 0.0,
-                          slope: float = 0.0) -> float:
+                          slope: float = 0.0, blade_length: float = math.inf) -> float:
         """cot beta (-) of the minimum-force wedge; ``rake`` (rad) must be admissible."""
-        return self._cot_beta(depth, rake, 1.0 / math.tan(rake), surcharge, slope)
+        ca = self.effective_adhesion(depth, math.sin(rake), blade_length)
+        return self._cot_beta(depth, rake, 1.0 / math.tan(rake), surcharge, slope, ca)
+
+    def effective_adhesion(self, depth: float, sin_rake: float, blade_length: float) -> float:
+        """Soil-tool adhesion (Pa) to put in eq. 4.1 for a blade of ``blade_length`` (m).
+
+        McKyes' N_a spreads c_a over the wedge's whole blade face, d / sin(rho) long, which
+        grows without bound as the blade lies flat (2.3 m at 0.2 m depth and 5 deg). A real
+        blade is only ``blade_length`` long: the adhesion force c_a w min(d / sin rho, L) is
+        written as an equivalent c_a' = c_a min(1, L sin(rho) / d) over d / sin(rho).
+        """
+        if depth <= 0.0 or blade_length * sin_rake >= depth:
+            return self._adhesion
+        return self._adhesion * blade_length * sin_rake / depth
 
     def _cot_beta(self, depth: float, rake: float, cot_r: float, surcharge: float,
-                  slope: float) -> float:
-        """cot beta of the minimum (class docstring); cot_r = cot rake, passed to share it."""
+                  slope: float, ca: float) -> float:
+        """cot beta of the minimum (class docstring); cot_r = cot rake, passed to share it;
+        ca: the adhesion (Pa) of :meth:`effective_adhesion`."""
         k = self._half_gamma * max(depth, 1e-6) + surcharge  # defined in the limit d -> 0 too
-        cos_phi, sin_phi, ca, c_cos = self._cos_phi, self._sin_phi, self._adhesion, self._c_cos
+        cos_phi, sin_phi, c_cos = self._cos_phi, self._sin_phi, self._c_cos
         cos_pa, sin_pa = math.cos(self._phi + slope), math.sin(self._phi + slope)
         A = k * sin_pa + c_cos
         B = k * (cos_pa + cot_r * sin_pa) + ca * (sin_phi - cot_r * cos_phi)
@@ -224,13 +239,15 @@ class WedgeSolver:
         return u_lo if f_lo <= f_hi else u_hi
 
     def solve(self, width: float, depth: float, rake: float, surcharge: float = 0.0,
-              slope: float = 0.0) -> WedgeForce:
+              slope: float = 0.0, blade_length: float = math.inf) -> WedgeForce:
         """:func:`wedge_force` in this soil (same arguments and units)."""
         rho = min(max(rake, RAKE_MIN), self._rake_max)
         alpha = min(max(slope, -SLOPE_MAX), SLOPE_MAX)
         q = max(surcharge, 0.0)
         cot_r = 1.0 / math.tan(rho)
-        u = self._cot_beta(depth, rho, cot_r, q, alpha)
+        sin_r = math.sin(rho)
+        ca = self.effective_adhesion(depth, sin_r, blade_length)
+        u = self._cot_beta(depth, rho, cot_r, q, alpha, ca)
         # eqs. 4.2-4.4 with cot beta = u itself and cot(beta + phi) from it
         cot_bp = (u * self._cos_phi - self._sin_phi) / (u * self._sin_phi + self._cos_phi)
         sin_rd, cos_rd = math.sin(rho + self._delta), math.cos(rho + self._delta)
@@ -243,9 +260,8 @@ class WedgeSolver:
         soil = self.soil
         d = max(depth, 0.0)
         p = width * d * (soil.unit_weight * d * n_gamma * s + soil.cohesion * n_c
-                         + soil.adhesion * n_a + q * n_q * s)
-        sin_r = math.sin(rho)
-        c_a = soil.adhesion * width * d / sin_r
+                         + ca * n_a + q * n_q * s)
+        c_a = ca * width * d / sin_r  # = c_a w min(d / sin rho, L)
         return WedgeForce(p, c_a, p * sin_rd + c_a * math.cos(rho), p * cos_rd - c_a * sin_r,
                           math.atan2(1.0, u), n_gamma, n_c, n_a, n_q, s, d, rho, width, q,
                           alpha)
@@ -270,26 +286,30 @@ def solver_for(soil: SoilProperties) -> WedgeSolver:
 
 
 def failure_angle(soil: SoilProperties, depth: float, rake: float, surcharge: float = 0.0,
-                  slope: float = 0.0) -> float:
+                  slope: float = 0.0, blade_length: float = math.inf) -> float:
     """The failure-plane angle beta (rad) that minimises P (McKyes' trial wedges).
 
     ``rake`` must be admissible (see :func:`clamp_rake`). The minimum over the admissible
     interval (:func:`beta_interval`) in closed form (:class:`WedgeSolver`). Deterministic:
     the same inputs give the same beta bit for bit.
     """
-    return math.atan2(1.0, solver_for(soil).cot_failure_angle(depth, rake, surcharge, slope))
+    return math.atan2(1.0, solver_for(soil).cot_failure_angle(depth, rake, surcharge, slope,
+                                                              blade_length))
 
 
 def wedge_force(soil: SoilProperties, width: float, depth: float, rake: float,
-                surcharge: float = 0.0, slope: float = 0.0) -> WedgeForce:
+                surcharge: float = 0.0, slope: float = 0.0,
+                blade_length: float = math.inf) -> WedgeForce:
     """Reece's equation (eq. 4.1) at the minimum-force wedge, resolved by eqs. 4.6-4.7.
 
     width w (m), depth d (m, perpendicular to the surface; <= 0 gives zero force), rake rho
     (rad from the soil surface, clamped to the admissible range), surcharge q (Pa) on the
     surface above the wedge, slope alpha (rad, surface rising in the travel direction,
-    clamped to +-45 deg).
+    clamped to +-45 deg), blade_length L (m): the length of blade the soil slides along,
+    over which the adhesion acts (:meth:`WedgeSolver.effective_adhesion`; the default,
+    infinite, is McKyes' blade as deep as the wedge).
     """
-    return solver_for(soil).solve(width, depth, rake, surcharge, slope)
+    return solver_for(soil).solve(width, depth, rake, surcharge, slope, blade_length)
 
 
 @lru_cache(maxsize=64)  # a run has one soil: computed once instead of at every step
