@@ -24,12 +24,12 @@ from __future__ import annotations
 import argparse
 import importlib
 import inspect
-import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from twin.commands import jsonout
 from twin.errors import TwinInputError
 from twin.results import RigResult
 
@@ -202,7 +202,7 @@ def run_cli(args: argparse.Namespace) -> int:
     kwargs = {_ident(k): getattr(ns, _ident(k)) for k in spec.params}
     result = run_rig(spec.name, params_file=ns.params_file, **kwargs)
     if ns.json:
-        print(json.dumps(result.to_json(with_series=ns.series)))
+        print(jsonout.dumps(result.to_json(with_series=ns.series)))
     else:
         _print_table(result)
     return 0

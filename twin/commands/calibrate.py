@@ -13,9 +13,9 @@ Parameters: ``twin calibrate --list``.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
+from twin.commands import jsonout
 from twin.errors import TwinInputError
 
 
@@ -69,7 +69,7 @@ def execute(args: argparse.Namespace) -> int:
     if args.output:
         cal.write_parameter_sets(result, pump, valve, args.output, protect=protect)
     if args.json:
-        print(json.dumps(result.to_json(), indent=1))
+        print(jsonout.dumps(result.to_json(), indent=1))
         return 0
     _print_text(result)
     return 0

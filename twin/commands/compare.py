@@ -14,11 +14,11 @@ and one PNG per channel; ``--fail-above CH=VALUE`` (repeatable) exits 1 when the
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from pathlib import Path
 from typing import Any
 
+from twin.commands import jsonout
 from twin.errors import TwinInputError
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
@@ -71,7 +71,7 @@ def execute(args: argparse.Namespace) -> int:
                           "value": v, "passed": ok} for g, ok, v in outcomes]
         if report_path is not None:
             data["report"] = str(report_path)
-        print(json.dumps(data, indent=1))
+        print(jsonout.dumps(data, indent=1))
     else:
         _print_text(args, result, outcomes, report_path)
     return 0 if all(ok for _, ok, _ in outcomes) else 1

@@ -11,10 +11,10 @@ a failed import leaves nothing half-written.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 from pathlib import Path
 
+from twin.commands import jsonout
 from twin.errors import TwinInputError
 
 
@@ -54,7 +54,7 @@ def execute(args: argparse.Namespace) -> int:
         report = log.report.to_dict()
         if out is not None:
             report["output"] = {"path": str(out), "messages": written}
-        print(json.dumps(report, indent=1))
+        print(jsonout.dumps(report, indent=1))
         return 0
     for line in log.report.lines():
         print(line)

@@ -17,6 +17,7 @@ import json
 import math
 from pathlib import Path
 
+from twin.commands import jsonout
 from twin.errors import TwinInputError
 
 
@@ -67,7 +68,7 @@ def execute(args: argparse.Namespace) -> int:
 
     facts = machine_facts(machine).edge_dict()
     if args.json:
-        print(json.dumps(facts))
+        print(jsonout.dumps(facts))
     else:
         _print_facts(facts)
     return 0
@@ -89,7 +90,7 @@ def _demo_fall(machine, args: argparse.Namespace) -> int:
         raise TwinInputError(f"cannot write ({exc.strerror})", file=args.demo_fall) from None
     s = result.scalars
     if args.json:
-        print(json.dumps(result.to_json(with_series=False)))
+        print(jsonout.dumps(result.to_json(with_series=False)))
     else:
         print(f"passive fall, {s['duration_s']:g} s at dt = {s['dt_s'] * 1e3:g} ms "
               f"({s['method']}): loop closure error max {s['loop_residual_max_m']:.2e} m, "

@@ -11,11 +11,11 @@ only read; the log is written to a temporary file and renamed when complete.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 from pathlib import Path
 
+from twin.commands import jsonout
 from twin.errors import TwinInputError
 
 
@@ -88,7 +88,7 @@ def execute(args: argparse.Namespace) -> int:
                "messages": sum(counts.values()), "topics": sorted(counts),
                "gaps": result.gaps, "notes": result.notes}
     if args.json:
-        print(json.dumps(summary, indent=1))
+        print(jsonout.dumps(summary, indent=1))
         return 0
     print(f"twin replay: {field} -> {out} ({result.mode} mode): t = {t0:.3f} .. {t1:.3f} s "
           f"replayed in {result.wall_s:.2f} s, {summary['messages']} messages on "

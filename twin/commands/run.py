@@ -8,13 +8,13 @@ finished (or stopped) one; a diverged run keeps what it logged, marked ``failed`
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import signal
 import sys
 from pathlib import Path
 
+from twin.commands import jsonout
 from twin.errors import SimulationDiverged, TwinInputError
 from twin.resources import bundled_path
 
@@ -96,7 +96,7 @@ def execute(args: argparse.Namespace) -> int:
     if not args.no_log:
         figures["log"] = str(out)
     if args.json:
-        print(json.dumps(figures))
+        print(jsonout.dumps(figures))
     else:
         _print_summary(sc.meta.name or path.name, figures, None if args.no_log else out)
     return 0 if status == "complete" else 130
