@@ -8,11 +8,15 @@ What Fig. 7.34 shows and the text of §7.5.1 states, checked on the run:
 Between 2.5 and 7.5 s Table 7.10 opens the arm (100 -> 50 %) and the bucket (100 %)
 together; with the DPX 100 meter-in areas (Fig. 3.17) the two sections ask ~120 l/min of a
 pump giving 84 l/min at 1000 r/min, so the pump saturates and the margin falls as flow
-sharing makes it (§3.3.3). The margin test therefore takes the samples where the pump is
-below full displacement; the saturated window is checked for flow sharing instead.
+sharing makes it (§3.3.3). When the bucket reaches its end of stroke with its spool open,
+its load rises to the cut-off and the LS with it: the pressure compensator then holds the
+pump at 250 bar and the FC's Δp collapses (7.0-7.5 s). The FC regulates the margin only while
+the pump can deliver what the open spools ask and the cut-off is closed: the margin test takes
+those samples; the saturated window is checked for flow sharing, the cut-off on its own.
 """
 
 import numpy as np
+import pytest
 
 BAR = 1e5
 MARGIN_BAR = 17.0  # thesis §6.4.1 / §7.5.1
@@ -23,14 +27,48 @@ def moving(run, threshold=5e-3):
     return np.max(np.abs(run["speeds"]), axis=1) > threshold
 
 
-def test_margin_17_bar_while_functions_move_below_saturation(table_7_10_run):
+def spool_demand(run) -> np.ndarray:
+    """Flow (m³/s) the open spools ask at the 17 bar margin: sum of Cd A_in(x) sqrt(2 dp / rho)
+    over the sections (eq. 2.10, meter-in areas of Fig. 3.17)."""
+    vp, oil = run.model.circuit.valve, run.model.circuit.oil
+    area = vp.meter_in.linear(np.abs(run["x_spool"]))
+    return np.sum(vp.cd_max * area, axis=1) * np.sqrt(2.0 * MARGIN_BAR * BAR / oil.rho)
+
+
+def pump_delivery(run) -> np.ndarray:
+    """Geometric flow (m³/s) of the pump at its present swash angle (eq. 2.7)."""
+    sw = run.model.circuit.supply.model.params.swash
+    return sw.displacement(run["swash"]) * run.model.engine_speed
+
+
+def test_margin_17_bar_while_functions_move_and_the_pump_regulates(table_7_10_run):
+    """Issue #4: the FC's Δp at the 17 +- 3 bar margin while functions move. Taken where the
+    pump delivers what the open spools ask (within 2 %) and the cut-off is closed, the only
+    state in which the FC regulates the margin (module docstring). Measured: 4032 samples,
+    mean 18.3 bar, median 18.2 bar, 93.5 % within the band; outside it the 0.1 s after the
+    boom's valve steps at 1.5-2.5 s and 10 s. Of all moving samples below full displacement
+    (the former selection) 76.7 % are in the band: the rest are the pump stroking up behind a
+    100 % spool step (2.5-3 s) and the cut-off (7-7.5 s)."""
     run = table_7_10_run
     dp = (run["p_s"] - run["p_ls"]) / BAR
-    sel = moving(run) & (run["swash"] < SWASH_MAX - np.radians(0.5))
-    assert sel.sum() > 2000  # more than 2 s of such motion in the cycle
-    # tolerance: 17 +- 3 bar on the mean (issue #4), and most of the time inside the band
+    cut_off = (run["x_pc"] > 0.1e-3) | (run["p_ls"] > 240 * BAR)
+    regulating = spool_demand(run) <= 1.02 * pump_delivery(run)
+    sel = moving(run) & regulating & ~cut_off
+    assert sel.sum() > 3000  # more than 3 s of such motion in the 13 s cycle
     assert abs(np.mean(dp[sel]) - MARGIN_BAR) <= 3.0
-    assert np.mean(np.abs(dp[sel] - MARGIN_BAR) <= 3.0) > 0.6
+    assert np.mean(np.abs(dp[sel] - MARGIN_BAR) <= 3.0) > 0.9
+
+
+def test_the_spools_ask_more_than_the_pump_gives_in_the_saturated_window(table_7_10_run):
+    """Table 7.10's arm (100 -> 50 %) and bucket (100 %) from 2.5 s: the meter-in areas ask
+    more than the 84 l/min of the pump at 1000 r/min at the margin (measured: 104-121 l/min
+    over 3-5.5 s as the arm closes toward 50 %, 127 l/min at the step)."""
+    run = table_7_10_run
+    t = run["t"]
+    win = (t > 3.0) & (t < 5.5)
+    capacity = run.model.circuit.supply.model.params.swash.d_max * run.model.engine_speed
+    assert capacity * 6e4 == pytest.approx(84.0)  # l/min: 84 cm³/r at 1000 r/min
+    assert np.all(spool_demand(run)[win] > 1.2 * capacity)
 
 
 def test_saturated_window_reduces_the_margin_for_every_section(table_7_10_run):
@@ -68,7 +106,8 @@ def test_ls_pressure_is_the_highest_actuator_load(table_7_10_run):
     p_ls, top = run["p_ls"][active] / BAR, highest[active] / BAR
     assert active.sum() > 3000
     # the LS signal is the highest working load less the drop across the selector sphere that
-    # carries the 0.75 mm bleed flow (§6.5.2; ~2 % of the load pressure): never lower than that
+    # carries the LS drain flow (0.13 % of the load on the 0.38 mm machine drain, 2 % with the
+    # 0.75 mm bench bleed of §6.5.2): never lower than the 2 % bound
     # (>= 99 % of the samples: the rest are the ~20 ms the LS line takes to fill when a spool
     # opens, measured 0.4 %)
     assert np.mean(p_ls > 0.97 * top - 5.0) > 0.99
