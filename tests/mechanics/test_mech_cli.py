@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -131,3 +132,64 @@ def test_loop_out_of_its_plane(tmp_path, capsys):
 def test_bad_time_step(tmp_path, capsys):
     line = run_bad(["machine", "--demo-fall", str(tmp_path / "f.json"), "--dt", "0"], capsys)
     assert "--dt" in line
+
+
+def test_demo_fall_never_overwrites_an_input(tmp_path, capsys, monkeypatch):
+    """Audit #3: ``--demo-fall`` onto ``--machine`` or ``--urdf`` (even with --force, and onto
+    the default files too) is refused before the fall; the inputs keep their bytes."""
+    toml, urdf = write(tmp_path, "m.toml", TOML), write(tmp_path, "m.urdf", URDF)
+    # the defaults stand in for the bundled files, which a regression must not destroy
+    default_toml, default_urdf_copy = write(tmp_path, "d.toml", TOML), write(tmp_path, "d.urdf",
+                                                                             URDF)
+    monkeypatch.setattr("twin.mechanics.machine.default_machine_toml", lambda: Path(default_toml))
+    monkeypatch.setattr("twin.mechanics.machine.default_urdf", lambda: Path(default_urdf_copy))
+    monkeypatch.setattr("twin.mechanics.passive.passive_fall", _no_fall)
+    cases = [(["--machine", toml], toml, "--machine file"), (["--urdf", urdf], urdf, "--urdf file"),
+             ([], default_toml, "--machine file"), ([], default_urdf_copy, "--urdf file")]
+    for inputs, target, name in cases:
+        line = run_bad(["machine", *inputs, "--demo-fall", target, "--force"], capsys)
+        assert f"{target}: --demo-fall: is the {name}" in line
+    assert {p.name: p.read_text() for p in tmp_path.iterdir()} == {
+        "m.toml": TOML, "m.urdf": URDF, "d.toml": TOML, "d.urdf": URDF}
+
+
+def test_demo_fall_keeps_an_existing_output_without_force(tmp_path, capsys):
+    out = tmp_path / "fall.json"
+    out.write_text("precious")
+    line = run_bad(["machine", "--demo-fall", str(out), "--duration", "0.01"], capsys)
+    assert f"{out}: --demo-fall: output exists (expected a new file name, or --force)" == \
+        line.removeprefix("twin machine: ")
+    assert out.read_text() == "precious"
+    assert main(["machine", "--demo-fall", str(out), "--duration", "0.01", "--force"]) == 0
+    assert json.loads(out.read_text())["rig"] == "passive_fall"
+    assert [p.name for p in tmp_path.iterdir()] == ["fall.json"]  # no fall.json.part left
+
+
+@pytest.mark.parametrize(("name", "words"), [
+    ("fall.toml", "must be a .json file"),
+    ("folder", "is a directory"),
+    ("nodir/fall.json", "folder does not exist"),
+])
+def test_demo_fall_output_checked_before_the_fall(tmp_path, capsys, monkeypatch, name, words):
+    (tmp_path / "folder").mkdir()
+    monkeypatch.setattr("twin.mechanics.passive.passive_fall", _no_fall)
+    line = run_bad(["machine", "--demo-fall", str(tmp_path / name), "--force"], capsys)
+    assert "--demo-fall" in line and words in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["folder"]
+
+
+def _no_fall(*args, **kwargs):
+    raise AssertionError("the fall ran although its output was refused")
+
+
+@pytest.mark.parametrize(("flags", "words"), [
+    (["--dt", "1e-9"], "--dt: 1e-09 s is below the smallest time step"),
+    (["--duration", "1e7"], "--duration: 1e+07 s at dt = 0.001 s is 1e+10 steps (expected at "
+                            "most 2000000 steps"),
+    (["--duration", "1e308", "--dt", "1e-5"], "is inf steps"),
+])
+def test_demo_fall_that_would_never_end_is_refused(tmp_path, capsys, monkeypatch, flags, words):
+    """Audit #11: ``--dt 1e-9`` ran for ever (2e10 steps at the default 20 s)."""
+    monkeypatch.setattr("twin.mechanics.passive.passive_fall", _no_fall)
+    line = run_bad(["machine", "--demo-fall", str(tmp_path / "f.json"), *flags], capsys)
+    assert words in line

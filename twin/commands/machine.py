@@ -1,13 +1,14 @@
 """``twin machine``: the machine model's facts, or a passive fall of its mechanics.
 
     twin machine [--urdf U] [--machine M] [--json]
-    twin machine --demo-fall OUT.json [--duration S] [--dt S] [--method midpoint]
+    twin machine --demo-fall OUT.json [--duration S] [--dt S] [--method midpoint] [--force]
 
 Facts: reach at ground, dig depth, dump and cutting height, link lengths and masses,
 joint ranges, cylinder sizes and strokes, total mass (computed from the URDF within the
 joint limits). The demo fall integrates the mechanics alone with the cylinders free, from
 all cylinders at mid-stroke, and writes its channels and invariants (loop closure error,
-energy drift) as JSON.
+energy drift) as JSON. OUT.json is never one of the inputs, an existing one is kept
+unless ``--force``, and it appears only when complete.
 """
 
 from __future__ import annotations
@@ -19,6 +20,12 @@ from pathlib import Path
 
 from twin.commands import jsonout
 from twin.errors import TwinInputError
+from twin.outputs import check_output, written_atomically
+
+#: smallest demo-fall time step (s): 100 x below the default, far below what the fall needs
+MIN_DT_S = 1e-5
+#: most steps of a demo fall: about two minutes of computing (60 us a step), 20 s at MIN_DT_S
+MAX_STEPS = 2_000_000
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -35,6 +42,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--method", default="midpoint",
                         choices=("midpoint", "rk4", "semi_implicit"),
                         help="demo fall: integrator (default midpoint)")
+    parser.add_argument("--force", action="store_true",
+                        help="demo fall: overwrite an existing OUT.json")
 
 
 def _print_facts(facts: dict) -> None:
@@ -60,6 +69,9 @@ def _print_facts(facts: dict) -> None:
 def execute(args: argparse.Namespace) -> int:
     from twin.mechanics.machine import IntegratorSettings, Machine
 
+    if args.demo_fall is not None:  # the cheap checks before the machine is built
+        _check_fall_times(args.duration, args.dt)
+        _check_fall_output(args)
     settings = IntegratorSettings(method=args.method)
     machine = Machine.load(args.urdf, args.machine, settings=settings)
     if args.demo_fall is not None:
@@ -74,20 +86,42 @@ def execute(args: argparse.Namespace) -> int:
     return 0
 
 
-def _demo_fall(machine, args: argparse.Namespace) -> int:
-    from twin.mechanics.passive import passive_fall
-
-    for name, value in (("--duration", args.duration), ("--dt", args.dt)):
+def _check_fall_times(duration: float, dt: float) -> None:
+    for name, value in (("--duration", duration), ("--dt", dt)):
         if not (math.isfinite(value) and value > 0):
             raise TwinInputError(f"{value} is not a positive time", field=name,
                                  expected="seconds > 0")
-    if args.dt > args.duration:
+    if dt > duration:
         raise TwinInputError("time step longer than the run", field="--dt")
+    if dt < MIN_DT_S:
+        raise TwinInputError(f"{dt:g} s is below the smallest time step", field="--dt",
+                             expected=f">= {MIN_DT_S:g} s")
+    steps = duration / dt  # a float: 1e308 / 1e-5 is inf, which an int cannot hold
+    if steps > MAX_STEPS:
+        raise TwinInputError(f"{duration:g} s at dt = {dt:g} s is {steps:.3g} steps",
+                             field="--duration",
+                             expected=f"at most {MAX_STEPS} steps: a shorter --duration or "
+                                      "a larger --dt")
+
+
+def _check_fall_output(args: argparse.Namespace) -> None:
+    from twin.mechanics import machine
+
+    inputs = {"--urdf file": args.urdf or machine.default_urdf(),
+              "--machine file": args.machine or machine.default_machine_toml()}
+    check_output(args.demo_fall, field="--demo-fall", force=args.force, suffix=".json",
+                 inputs=inputs)
+
+
+def _demo_fall(machine, args: argparse.Namespace) -> int:
+    from twin.mechanics.passive import passive_fall
+
     result = passive_fall(machine, duration=args.duration, dt=args.dt)
-    try:
-        args.demo_fall.write_text(json.dumps(result.to_json()))
-    except OSError as exc:
-        raise TwinInputError(f"cannot write ({exc.strerror})", file=args.demo_fall) from None
+    with written_atomically(args.demo_fall) as part:
+        try:
+            part.write_text(json.dumps(result.to_json()))
+        except OSError as exc:
+            raise TwinInputError(f"cannot write ({exc.strerror})", file=args.demo_fall) from None
     s = result.scalars
     if args.json:
         print(jsonout.dumps(result.to_json(with_series=False)))

@@ -1,0 +1,70 @@
+"""Output files of the commands: checked before the work starts, written under a temporary
+name and renamed when complete.
+
+Why: a command that fails (a bad value, Ctrl-C, a full disk) must never lose a file the
+user already had, and the checks come first so that a long computation is not thrown away
+at its end because the output path was wrong.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from pathlib import Path
+
+from twin.errors import TwinInputError
+
+#: what a file being written is called until it is complete
+PART_SUFFIX = ".part"
+
+
+def check_output(out: Path, *, field: str, force: bool, suffix: str | None = None,
+                 inputs: Mapping[str, Path | None] | None = None) -> None:
+    """Refuse an output path that cannot or must not be written.
+
+    ``inputs``: what each input is called in the message (``"input log"``) -> its path;
+    an output onto an input is refused even with ``force``. ``suffix``: the extension the
+    output must have (``".mcap"``), any when None."""
+    if out.is_dir():
+        raise TwinInputError("is a directory", file=out, field=field,
+                             expected="a file name")
+    for name, path in (inputs or {}).items():
+        if path is not None and _same_file(out, Path(path)):
+            raise TwinInputError(f"is the {name}: writing there would overwrite the input",
+                                 file=out, field=field, expected="another file name")
+    if suffix is not None and out.suffix.lower() != suffix:
+        raise TwinInputError(f"must be a {suffix} file", file=out, field=field,
+                             expected=f"a name ending in {suffix}")
+    folder = out.parent
+    if not folder.exists():
+        raise TwinInputError("folder does not exist", file=folder, field=field)
+    if not folder.is_dir():
+        raise TwinInputError("is not a folder", file=folder, field=field)
+    if out.exists() and not force:
+        raise TwinInputError("output exists", file=out, field=field,
+                             expected="a new file name, or --force")
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    return a.exists() and b.exists() and a.samefile(b)  # also through links
+
+
+def part_path(out: Path) -> Path:
+    """The temporary name of ``out`` while it is written (beside it: the rename is atomic)."""
+    return out.with_name(out.name + PART_SUFFIX)
+
+
+@contextmanager
+def written_atomically(out: Path) -> Iterator[Path]:
+    """Yield the temporary path to write; on success it replaces ``out``, on any failure
+    it is removed and ``out`` is untouched."""
+    part = part_path(out)
+    try:
+        yield part
+        try:
+            os.replace(part, out)
+        except OSError as exc:  # e.g. ``out`` became a directory while we worked
+            raise TwinInputError(f"cannot write ({exc.strerror})", file=out) from None
+    finally:
+        part.unlink(missing_ok=True)
