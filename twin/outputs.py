@@ -19,9 +19,10 @@ from twin.errors import TwinInputError
 PART_SUFFIX = ".part"
 
 
-def check_output(out: Path, *, field: str, force: bool, suffix: str | None = None,
+def check_output(out: Path, *, field: str | None, force: bool, suffix: str | None = None,
                  inputs: Mapping[str, Path | None] | None = None) -> None:
-    """Refuse an output path that cannot or must not be written.
+    """Refuse an output path that cannot or must not be written; ``field`` is the option
+    that named it (None: a default path).
 
     ``inputs``: what each input is called in the message (``"input log"``) -> its path;
     an output onto an input is refused even with ``force``. ``suffix``: the extension the

@@ -70,7 +70,50 @@ def test_never_overwrites_without_force(tmp_path: Path, run_log: Path,
     assert "exists" in capsys.readouterr().err and out.read_bytes() == b"precious"
     assert main(["view", str(run_log), "--rrd", str(out), "--force"]) == 0
     assert "/world/cylinders/boom" in _entities(out)
-    assert not list(tmp_path.glob("*.partial"))
+    assert not list(tmp_path.glob("*.part*"))  # .part or .partial
+
+
+def _one_line_error(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    assert captured.err.count("\n") == 1 and "Traceback" not in captured.err, captured.err
+    return captured.err
+
+
+def test_rrd_into_a_missing_folder_or_onto_a_directory(tmp_path: Path, run_log: Path,
+                                                       capsys: pytest.CaptureFixture[str]) -> None:
+    """Audit #21: a RuntimeError traceback from rerun, or IsADirectoryError after the whole
+    conversion with a 2 MB ``.partial`` left behind."""
+    err = _one_line_error(["view", str(run_log), "--rrd", str(tmp_path / "nodir" / "x.rrd")],
+                          capsys)
+    assert f"{tmp_path / 'nodir'}: --rrd: folder does not exist" in err
+    (tmp_path / "sc").mkdir()
+    err = _one_line_error(["view", str(run_log), "--rrd", str(tmp_path / "sc"), "--force"], capsys)
+    assert f"{tmp_path / 'sc'}: --rrd: is a directory" in err
+    err = _one_line_error(["view", str(run_log), "--rrd", str(tmp_path / "r.csv")], capsys)
+    assert "r.csv: --rrd: must be a .rrd file" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["sc"]
+
+
+def test_write_rrd_onto_a_directory_leaves_nothing_behind(tmp_path: Path, run_log: Path) -> None:
+    from twin.errors import TwinInputError
+    from twin.io.reader import RunLog
+    from twin.viz.convert import write_rrd
+
+    (tmp_path / "sc").mkdir()
+    with pytest.raises(TwinInputError, match="cannot write"):
+        write_rrd(RunLog.open(run_log), tmp_path / "sc")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["sc"]
+
+
+@pytest.mark.parametrize("rate", ["nan", "inf", "0"])
+def test_rate_3d_must_be_a_positive_number(tmp_path: Path, run_log: Path, rate: str,
+                                           capsys: pytest.CaptureFixture[str]) -> None:
+    """Audit #22: ``nan`` and ``inf`` wrote a recording with broken 3D frame slots."""
+    out = tmp_path / "r.rrd"
+    err = _one_line_error(["view", str(run_log), "--rrd", str(out), "--rate-3d", rate], capsys)
+    assert f"--rate-3d: {rate} is not a positive rate (expected frames per second > 0)" in err
+    assert not out.exists()
 
 
 def test_output_is_not_the_input(tmp_path: Path, run_log: Path,

@@ -8,6 +8,7 @@ overwritten without ``--force``.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import tempfile
@@ -15,6 +16,7 @@ import time
 from pathlib import Path
 
 from twin.errors import TwinInputError
+from twin.outputs import check_output
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -56,15 +58,14 @@ def execute(args: argparse.Namespace) -> int:
     from twin.viz.convert import open_viewer, write_rrd
     from twin.viz.field import load_field
 
-    if args.rate_3d <= 0:
-        raise TwinInputError("must be > 0", field="--rate-3d", expected="frames per second")
+    if not (math.isfinite(args.rate_3d) and args.rate_3d > 0):  # nan and inf break the slots
+        raise TwinInputError(f"{args.rate_3d:g} is not a positive rate", field="--rate-3d",
+                             expected="frames per second > 0")
     spawn = args.spawn or (args.rrd is None and has_display())
     log = RunLog.open(args.log, recover=args.recover)
     out = output_path(args, spawn)
-    if out.resolve() == args.log.resolve():
-        raise TwinInputError("is the input log", file=out, expected="another output path")
-    if out.exists() and not args.force:
-        raise TwinInputError("exists", file=out, expected="--force to overwrite it")
+    check_output(out, field="--rrd" if args.rrd is not None else None, force=args.force,
+                 suffix=".rrd", inputs={"input log": args.log, "--field log": args.field})
     field = load_field(args.field) if args.field is not None else None
     start = time.perf_counter()
     try:

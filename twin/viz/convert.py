@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import hashlib
-import os
 import shutil
 import subprocess
 import sys
@@ -13,6 +12,7 @@ import rerun as rr
 
 from twin.errors import TwinInputError
 from twin.io.reader import RunLog
+from twin.outputs import written_atomically
 from twin.viz.blueprint import build_blueprint, plan_series, side_eye
 from twin.viz.field import FieldLog, log_field, match_field
 from twin.viz.recording import (
@@ -56,32 +56,28 @@ def write_rrd(log: RunLog, out: Path, *, field: FieldLog | None = None,
     blueprint = build_blueprint(plan, has_3d=three_d, eye=eye,
                                 machine_name=machine_title(cylinder_pressure_max(series)))
     contents = RecordingContents()
-    partial = out.with_name(out.name + ".partial")
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(log))
-    try:
-        rec.save(partial, default_blueprint=blueprint)
-        rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        log_series(rec, plan, series, contents)
-        log_field(rec, overlays)
-        contents.field_beside = sum(o.beside for o in overlays)
-        contents.field_alone = len(overlays) - contents.field_beside
-        p_max = f_max = 0.0
-        if three_d:
-            log_world_frame(rec)
-            log_machine(rec, log, rate_3d_hz, contents)
-            p_max = log_cylinders(rec, series, rate_3d_hz, contents,
-                                  log_cylinder_geometry(log, contents))
-            f_max = log_soil(rec, series, rate_3d_hz, contents)
-            log_terrain(rec, series, contents)
-        rec.log("run", rr.TextDocument(_run_text(log, p_max, f_max, contents),
-                                       media_type=rr.MediaType.MARKDOWN), static=True)
-        rec.flush()
-        rec.disconnect()
-    except BaseException:
-        rec.disconnect()
-        partial.unlink(missing_ok=True)
-        raise
-    os.replace(partial, out)
+    with written_atomically(out) as part:
+        try:
+            rec.save(part, default_blueprint=blueprint)
+            rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+            log_series(rec, plan, series, contents)
+            log_field(rec, overlays)
+            contents.field_beside = sum(o.beside for o in overlays)
+            contents.field_alone = len(overlays) - contents.field_beside
+            p_max = f_max = 0.0
+            if three_d:
+                log_world_frame(rec)
+                log_machine(rec, log, rate_3d_hz, contents)
+                p_max = log_cylinders(rec, series, rate_3d_hz, contents,
+                                      log_cylinder_geometry(log, contents))
+                f_max = log_soil(rec, series, rate_3d_hz, contents)
+                log_terrain(rec, series, contents)
+            rec.log("run", rr.TextDocument(_run_text(log, p_max, f_max, contents),
+                                           media_type=rr.MediaType.MARKDOWN), static=True)
+            rec.flush()
+        finally:
+            rec.disconnect()  # closes the file before it is renamed, or removed on failure
     return contents
 
 
