@@ -65,6 +65,24 @@ def test_import_keeps_an_existing_output(tmp_path, capsys):
     assert out.read_bytes().startswith(b"\x89MCAP0\r\n")
 
 
+def test_import_onto_a_directory_or_into_a_missing_folder(tmp_path, capsys):
+    """Audit #20: ``-o d.mcap --force`` onto a directory crashed in os.replace."""
+    src = tmp_path / "field.csv"
+    src.write_text(GOOD)
+    (tmp_path / "d.mcap").mkdir()
+    for out, force, words in [("d.mcap", "--force", "d.mcap: -o: is a directory"),
+                              ("d.mcap", None, "d.mcap: -o: is a directory"),
+                              ("nodir/f.mcap", None, "nodir: -o: folder does not exist")]:
+        argv = ["import", str(src), "-o", str(tmp_path / out)] + ([force] if force else [])
+        assert main(argv) == 2
+        captured = capsys.readouterr()
+        lines = captured.err.strip().splitlines()
+        assert len(lines) == 1 and "Traceback" not in captured.err, captured.err
+        assert words in lines[0] and captured.out == ""
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["d.mcap", "field.csv"]
+    assert not list((tmp_path / "d.mcap").iterdir())
+
+
 BAD = {
     "empty": ("", [], ["empty file"]),
     "blank": ("\n\n  \n", [], ["empty file"]),

@@ -11,11 +11,10 @@ a failed import leaves nothing half-written.
 from __future__ import annotations
 
 import argparse
-import os
 from pathlib import Path
 
 from twin.commands import jsonout
-from twin.errors import TwinInputError
+from twin.outputs import check_output, written_atomically
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -35,7 +34,9 @@ def execute(args: argparse.Namespace) -> int:
     mapping = load_mapping(args.mapping) if args.mapping else None
     out = Path(args.output) if args.output else None
     if out is not None:
-        _check_output(source, out, args.force)
+        check_output(out, field="-o", force=args.force, suffix=".mcap",
+                     inputs={"field log": source,
+                             "--mapping file": Path(args.mapping) if args.mapping else None})
     log = read_field_log(source, mapping)
     written = None
     if out is not None:
@@ -44,12 +45,8 @@ def execute(args: argparse.Namespace) -> int:
         if args.mapping:
             attachments[Path(args.mapping).name] = ("application/toml",
                                                     Path(args.mapping).read_bytes())
-        tmp = out.with_name(f".{out.name}.part")
-        try:
-            written = write_field_mcap(log, tmp, attachments=attachments)
-            os.replace(tmp, out)
-        finally:
-            tmp.unlink(missing_ok=True)
+        with written_atomically(out) as part:
+            written = write_field_mcap(log, part, attachments=attachments)
     if args.json:
         report = log.report.to_dict()
         if out is not None:
@@ -63,14 +60,3 @@ def execute(args: argparse.Namespace) -> int:
         print(f"wrote {out}: {topics}")
     return 0
 
-
-def _check_output(source: Path, out: Path, force: bool) -> None:
-    if out.exists() and source.exists() and out.resolve() == source.resolve():
-        raise TwinInputError("output would overwrite the input", file=out,
-                             field="-o", expected="another file name")
-    if out.exists() and not force:
-        raise TwinInputError("output exists", file=out, field="-o",
-                             expected="a new file name, or --force")
-    if out.suffix.lower() != ".mcap":
-        raise TwinInputError("output must be an MCAP file", file=out, field="-o",
-                             expected="a name ending in .mcap")
