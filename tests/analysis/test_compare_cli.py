@@ -88,6 +88,58 @@ def test_report_writes_html_and_pngs(tmp_path, capsys):
     assert "NRMSE normalisation" in page and "5.303" in page
 
 
+def _report_refused(argv, capsys):
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in captured.err, captured.err
+    return lines[0]
+
+
+@pytest.mark.parametrize("kept", ["index.html", "p_pump.png"])
+def test_report_never_overwrites_an_earlier_report(tmp_path, capsys, kept):
+    """Audit #6: index.html and the PNGs already in DIR were silently replaced."""
+    measured = write_field_csv(tmp_path / "m.csv", T[:300])
+    out = tmp_path / "report"
+    out.mkdir()
+    (out / kept).write_text("mine, from 2020")
+    line = _report_refused(["compare", str(measured), str(measured), "--report", str(out)],
+                           capsys)
+    assert f"{out / kept}: --report: a report is already here (expected an empty or new " \
+           "directory, or remove it)" in line
+    assert [(p.name, p.read_text()) for p in out.iterdir()] == [(kept, "mine, from 2020")]
+
+
+def test_report_onto_a_file(tmp_path, capsys):
+    """Audit #29: ``--report keep.mcap`` (an existing file) gave a FileExistsError traceback."""
+    measured = write_field_csv(tmp_path / "m.csv", T[:300])
+    keep = tmp_path / "keep.mcap"
+    keep.write_bytes(b"precious")
+    for out in (keep, keep / "inside"):
+        line = _report_refused(["compare", str(measured), str(measured), "--report", str(out)],
+                               capsys)
+        assert f"{keep}: --report: is a file (expected a directory for the report)" in line
+    assert keep.read_bytes() == b"precious"
+
+
+def test_a_failed_report_leaves_nothing_behind(tmp_path, capsys, monkeypatch):
+    """Ctrl-C after the PNGs: no half report, which would block the next --report DIR."""
+    measured = write_field_csv(tmp_path / "m.csv", T[:300])
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("twin.analysis.report._page", interrupted)
+    out = tmp_path / "new" / "report"
+    assert main(["compare", str(measured), str(measured), "--report", str(out)]) == 130
+    (tmp_path / "old").mkdir()
+    (tmp_path / "old" / "notes.txt").write_text("mine")
+    assert main(["compare", str(measured), str(measured), "--report",
+                 str(tmp_path / "old")]) == 130
+    assert sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*")) == [
+        "m.csv", "old", "old/notes.txt"]  # the folders it made are gone too
+
+
 def test_against_a_run_log_with_offset(tmp_path, capsys):
     """Field CSV at 100 Hz vs a 1 kHz run log 80 ms late; channels paired through the table."""
     measured = write_field_csv(tmp_path / "m.csv", T)

@@ -3,7 +3,9 @@
 ``write_report(comparison, out_dir)`` writes ``out_dir/index.html`` and
 ``out_dir/<channel>.png``; values are shown in edge units (bar, l/min, deg, r/min, mm).
 Only those files are written (the folder is created if needed); nothing else in it is
-touched. matplotlib draws off-screen (Agg canvas, no pyplot state).
+touched, and a folder that already holds one of them is refused: an earlier report is
+never replaced. A report that fails half-way is removed with the folders it created.
+matplotlib draws off-screen (Agg canvas, no pyplot state).
 """
 
 from __future__ import annotations
@@ -19,6 +21,8 @@ from matplotlib.figure import Figure
 
 from twin import units
 from twin.analysis.compare import LAG_SIGN, NRMSE_NORMALISATION, Comparison
+from twin.errors import TwinInputError
+from twin.outputs import written_atomically
 from twin.results import edge_name
 
 INDEX = "index.html"
@@ -78,13 +82,55 @@ def write_report(comparison: Comparison, out_dir: str | Path, *, measured_label:
                  twin_label: str, import_lines: Sequence[str] = ()) -> Path:
     """Write the HTML page and PNGs; returns the path of ``index.html``."""
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    pngs = [channel_png(comparison, name, out / f"{name}.png", measured_label=measured_label,
-                        twin_label=twin_label) for name in comparison.channels]
-    page = _page(comparison, pngs, measured_label, twin_label, import_lines)
     index = out / INDEX
-    index.write_text(page, encoding="utf-8")
+    pngs = {name: out / f"{name}.png" for name in comparison.channels}
+    check_report_dir(out, [index, *pngs.values()])
+    made = [folder for folder in (out, *out.parents) if not folder.exists()]  # leaf first
+    written: list[Path] = []
+    try:
+        _make_folder(out)
+        for name, png in pngs.items():
+            written.append(png)  # before drawing: a half-written PNG is removed too
+            channel_png(comparison, name, png, measured_label=measured_label,
+                        twin_label=twin_label)
+        page = _page(comparison, list(pngs.values()), measured_label, twin_label, import_lines)
+        with written_atomically(index) as part:
+            part.write_text(page, encoding="utf-8")
+    except BaseException:
+        _remove(written, made)
+        raise
     return index
+
+
+def check_report_dir(out: Path, files: Sequence[Path]) -> None:
+    """Refuse a report folder that is a file (or inside one), or already holds ``files``."""
+    existing = next(folder for folder in (out, *out.parents) if folder.exists())
+    if not existing.is_dir():
+        raise TwinInputError("is a file", file=existing, field="--report",
+                             expected="a directory for the report")
+    for path in files:
+        if path.exists():
+            raise TwinInputError("a report is already here", file=path, field="--report",
+                                 expected="an empty or new directory, or remove it")
+
+
+def _make_folder(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise TwinInputError(f"cannot create the folder ({exc.strerror})", file=out,
+                             field="--report") from None
+
+
+def _remove(files: Sequence[Path], folders: Sequence[Path]) -> None:
+    """Undo a failed report: its files, then the folders it made (leaf first, if empty)."""
+    for path in files:
+        path.unlink(missing_ok=True)
+    for folder in folders:
+        try:
+            folder.rmdir()
+        except OSError:  # not empty (someone else wrote there) or already gone
+            break
 
 
 def _page(comparison: Comparison, pngs: Sequence[Path], measured_label: str,
