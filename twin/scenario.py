@@ -7,8 +7,10 @@ unit suffix, a negative depth, a soil type that does not exist or a trajectory o
 joint limits ends in one :class:`TwinInputError` line naming the file and the field.
 
 Validation is done with pydantic (``extra="forbid"`` catches unknown keys and misspelt unit
-suffixes such as ``speed_rmp``); cross-checks that need the machine (joint limits) are done
-by :func:`check_against_machine`.
+suffixes such as ``speed_rmp``; ``strict`` refuses ``"1000"`` and ``true`` for a number but
+takes an integer for a float; ``allow_inf_nan=False`` refuses nan and inf, which TOML
+allows); cross-checks that need the machine (joint limits, reach, strokes) are done when the
+model is built (:meth:`twin.cosim.TwinModel.from_scenario`).
 """
 
 from __future__ import annotations
@@ -19,13 +21,34 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from twin.errors import TwinInputError
+from twin.hydraulics.circuit import MACHINE_LS_DRAIN
 from twin.params import read_toml
 
 FUNCTIONS = ("boom", "arm", "bucket")
 
+#: longest run (s) a scenario or ``twin run --duration-s`` may ask for
+MAX_DURATION_S = 3600.0
+#: shortest macro step (ms): the hydraulics are integrated implicitly, so a step below
+#: ~0.1 ms buys no accuracy, and at 0.01 ms a run is already ~100x slower than at the default
+#: 1 ms (about 10x slower than real time); below it a run in effect never ends
+MIN_MACRO_STEP_MS = 0.01
+#: slowest log (Hz): the machine's fastest motions (oil-column resonances) are at 10-50 Hz;
+#: a log slower than one sample a second shows nothing of a dig cycle (1e-6 Hz gave one sample)
+MIN_LOG_RATE_HZ = 1.0
+#: largest distance (m) of a tip via point or the terrain from the swing axis, and largest
+#: height: the machine reaches ~5 m, so anything beyond this is a typo (the reach itself is
+#: checked against the machine; these bounds keep the terrain grid and the IK finite)
+MAX_DISTANCE_M = 100.0
+MAX_HEIGHT_M = 20.0
+
+_Distance = Annotated[float, Field(ge=-MAX_DISTANCE_M, le=MAX_DISTANCE_M)]
+_Height = Annotated[float, Field(ge=-MAX_HEIGHT_M, le=MAX_HEIGHT_M)]
+#: a parameter file path, relative to the scenario, or "bundled"
+_FileRef = Annotated[str, Field(min_length=1)]
+
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
 
 class Meta(_Strict):
@@ -35,16 +58,21 @@ class Meta(_Strict):
 
 
 class MachineSpec(_Strict):
-    urdf: str = "bundled"
-    machine: str = "bundled"
+    urdf: _FileRef = "bundled"
+    machine: _FileRef = "bundled"
 
 
 class CircuitSpec(_Strict):
     """Hydraulic parameter sets (``bundled`` = the files shipped in twin/data)."""
 
-    pump: str = "bundled"
-    valve: str = "bundled"
+    pump: _FileRef = "bundled"
+    valve: _FileRef = "bundled"
     pump_displacement_cm3_r: Annotated[float, Field(gt=0, le=200)] = 84.0
+    #: LS line drain to tank (mm). Default: the machine's 0.38 mm drain
+    #: (twin.hydraulics.circuit.MACHINE_LS_DRAIN); the thesis's §6.5.2 bench had a 0.75 mm
+    #: bleed. The range brackets both with margin (chosen, not from a data sheet): below
+    #: 0.1 mm the LS line hardly drains, above 3 mm the drain is wider than the LS passages.
+    ls_bleed_mm: Annotated[float, Field(ge=0.1, le=3.0)] = MACHINE_LS_DRAIN * 1e3
 
 
 class EngineSpec(_Strict):
@@ -54,15 +82,15 @@ class EngineSpec(_Strict):
     #: "ideal": the shaft turns at speed_rpm whatever the load (the thesis's AMESim set-up);
     #: "diesel": droop governor with a torque/power limit (twin.prime_mover).
     model: Literal["ideal", "diesel"] = "diesel"
-    params: str = "bundled"
+    params: _FileRef = "bundled"
 
 
 class TerrainSpec(_Strict):
     """Ground height profile along the digging plane (x forward from the swing axis)."""
 
-    ground_z_m: float = 0.0
-    x_m: list[float] | None = None
-    z_m: list[float] | None = None
+    ground_z_m: _Height = 0.0
+    x_m: list[_Distance] | None = None
+    z_m: list[_Height] | None = None
 
     @model_validator(mode="after")
     def _profile(self) -> TerrainSpec:
@@ -101,9 +129,9 @@ class ValveTable(_Strict):
 class ViaPoint(_Strict):
     """A via point. Tip space: x_m, z_m, bucket_deg; joint space: *_deg; cylinder: *_mm."""
 
-    t_s: Annotated[float, Field(ge=0)]
-    x_m: float | None = None
-    z_m: float | None = None
+    t_s: Annotated[float, Field(ge=0, le=MAX_DURATION_S)]
+    x_m: _Distance | None = None
+    z_m: _Height | None = None
     bucket_angle_deg: float | None = None
     boom_deg: float | None = None
     arm_deg: float | None = None
@@ -111,6 +139,11 @@ class ViaPoint(_Strict):
     boom_mm: Annotated[float, Field(gt=0)] | None = None
     arm_mm: Annotated[float, Field(gt=0)] | None = None
     bucket_mm: Annotated[float, Field(gt=0)] | None = None
+
+
+#: operator fields only a trajectory operator reads
+_TRAJECTORY_ONLY = ("space", "via", "feedback_gain_1_s", "pilot_max_bar",
+                    "hand_time_constant_s", "anticipation_s")
 
 
 class OperatorSpec(_Strict):
@@ -132,9 +165,9 @@ class OperatorSpec(_Strict):
     @model_validator(mode="after")
     def _consistent(self) -> OperatorSpec:
         if self.kind == "valve-table":
-            if not self.valve:
-                raise ValueError("a valve-table operator needs [[operator.valve]] tables")
-            return self
+            return self._valve_table_consistent()
+        if self.valve:
+            raise ValueError("a trajectory operator takes no [[operator.valve]] tables")
         if self.space is None or len(self.via) < 2:
             raise ValueError("a trajectory operator needs space and at least two [[operator.via]]")
         needed = {"tip": ("x_m", "z_m", "bucket_angle_deg"),
@@ -149,11 +182,26 @@ class OperatorSpec(_Strict):
             raise ValueError("via point times t_s must increase")
         return self
 
+    def _valve_table_consistent(self) -> OperatorSpec:
+        if not self.valve:
+            raise ValueError("a valve-table operator needs [[operator.valve]] tables")
+        # a field the valve-table operator does not read would be silently ignored
+        ignored = sorted(self.model_fields_set & set(_TRAJECTORY_ONLY))
+        if ignored:
+            raise ValueError(f"{', '.join(ignored)}: only for kind = \"trajectory\"")
+        seen: set[str] = set()
+        for table in self.valve:
+            if table.function in seen:  # the second table would replace the first
+                raise ValueError(f"two [[operator.valve]] tables for {table.function}")
+            seen.add(table.function)
+        return self
+
 
 class InitialSpec(_Strict):
     """Initial pose, as joint angles (deg) or cylinder lengths (mm); swing in deg."""
 
-    swing_deg: float = 0.0
+    # one turn either way: the upper carriage turns endlessly, a larger angle is a typo
+    swing_deg: Annotated[float, Field(ge=-360, le=360)] = 0.0
     boom_deg: float | None = None
     arm_deg: float | None = None
     bucket_deg: float | None = None
@@ -174,11 +222,17 @@ class InitialSpec(_Strict):
 
 
 class RunSpec(_Strict):
-    duration_s: Annotated[float, Field(gt=0, le=3600)]
-    macro_step_ms: Annotated[float, Field(gt=0, le=10)] = 1.0
-    log_rate_hz: Annotated[float, Field(gt=0, le=10000)] = 1000.0
+    duration_s: Annotated[float, Field(gt=0, le=MAX_DURATION_S)]
+    macro_step_ms: Annotated[float, Field(ge=MIN_MACRO_STEP_MS, le=10)] = 1.0
+    log_rate_hz: Annotated[float, Field(ge=MIN_LOG_RATE_HZ, le=10000)] = 1000.0
     #: a pressure state above this stops the run as diverged (physical limit of the parts)
     divergence_pressure_bar: Annotated[float, Field(gt=0, le=2000)] = 600.0
+
+    @model_validator(mode="after")
+    def _at_least_one_step(self) -> RunSpec:
+        if self.duration_s < self.macro_step_ms * 1e-3:
+            raise ValueError("duration_s is shorter than one macro step (macro_step_ms)")
+        return self
 
 
 class Scenario(_Strict):
