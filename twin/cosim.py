@@ -31,7 +31,9 @@ import bisect
 import copy
 import math
 import time
-from collections.abc import Callable, Sequence
+import warnings
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -154,15 +156,21 @@ class TwinModel:
     def from_scenario(cls, sc: Scenario, scenario_file: str | None = None,
                       base_dir: Path | None = None) -> TwinModel:
         base = base_dir or (Path(scenario_file).parent if scenario_file else Path.cwd())
-        machine = Machine.load(_path_or_none(sc.machine.urdf, base),
-                               _path_or_none(sc.machine.machine, base))
-        circuit = machine_circuit(machine, sc, base)
+        urdf = _path_or_none(sc.machine.urdf, base)
+        data = _path_or_none(sc.machine.machine, base)
+        with _named_by(scenario_file, {"machine.urdf": urdf, "machine.machine": data}):
+            machine = Machine.load(urdf, data)
+        with _named_by(scenario_file, {"circuit.pump": _path_or_none(sc.circuit.pump, base),
+                                       "circuit.valve": _path_or_none(sc.circuit.valve, base)}):
+            circuit = machine_circuit(machine, sc, base)
         settings = CosimSettings(dt=sc.run.macro_step_ms * 1e-3, duration=sc.run.duration_s,
                                  log_rate_hz=sc.run.log_rate_hz,
                                  max_pressure=sc.run.divergence_pressure_bar * 1e5)
         engine = None
         if sc.engine.model == "diesel":
-            engine = pm.load_prime_mover(_path_or_none(sc.engine.params, base))
+            params = _path_or_none(sc.engine.params, base)
+            with _named_by(scenario_file, {"engine.params": params}):
+                engine = pm.load_prime_mover(params)
         operator = make_operator(machine, circuit, sc, scenario_file)
         q0 = initial_pose(machine, sc, scenario_file, operator)
         soil, terrain, setup = make_soil(sc, scenario_file)
@@ -177,10 +185,31 @@ class TwinModel:
 
 
 def _path_or_none(text: str, base: Path) -> Path | None:
+    """The file a scenario field names (relative to the scenario); None for "bundled"."""
     if text == "bundled":
         return None
     p = Path(text)
     return p if p.is_absolute() else base / p
+
+
+@contextmanager
+def _named_by(scenario_file: str | None, fields: Mapping[str, Path | None]) -> Iterator[None]:
+    """Put the scenario and its field in front of an error in a file the scenario names.
+
+    ``fields``: scenario field -> the file it names (None: bundled). The error is laid to the
+    field whose file it names, else to the only user file among them; an error in bundled
+    files only is not the user's and passes unchanged."""
+    try:
+        yield
+    except TwinInputError as exc:
+        named = {f: p for f, p in fields.items() if p is not None}
+        field = next((f for f, p in named.items()
+                      if exc.file is not None and Path(exc.file) == p), None)
+        if field is None and len(named) == 1:
+            field = next(iter(named))
+        if field is None or scenario_file is None:
+            raise
+        raise TwinInputError(exc.one_line(), file=scenario_file, field=field) from None
 
 
 def machine_circuit(machine: Machine, sc: Scenario | None = None,
@@ -195,7 +224,8 @@ def machine_circuit(machine: Machine, sc: Scenario | None = None,
         sections=tuple(SectionSpec(n, PortSpec.parse(f"{n}.head"), PortSpec.parse(f"{n}.rod"))
                        for n in machine.cylinder_names),
         cylinders=tuple(CylinderSpec(n) for n in machine.cylinder_names),
-        ls_bleed_diameter=MACHINE_LS_BLEED)  # see MACHINE_LS_BLEED
+        # see MACHINE_LS_BLEED; a scenario may choose another drain ([circuit] ls_bleed_mm)
+        ls_bleed_diameter=MACHINE_LS_BLEED if sc is None else sc.circuit.ls_bleed_mm * 1e-3)
     valve = load_dpx100(_path_or_none(sc.circuit.valve, base or Path.cwd())
                         if sc is not None else None)
     pump = None
@@ -364,7 +394,11 @@ def tip_to_cylinders(machine: Machine, x: float, z: float, bucket_angle: float,
                      file: str | None, where: str) -> np.ndarray:
     """Cylinder lengths that put the tip at (x, z) with the bucket at ``bucket_angle``."""
     try:
-        sol = machine.tip_inverse_kinematics(x, z, bucket_angle)
+        # a target out of reach can make scipy's solver warn (on stderr) before it fails;
+        # the failure itself is reported below, in one line
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore", RuntimeWarning)
+            sol = machine.tip_inverse_kinematics(x, z, bucket_angle)
     except TwinInputError as exc:
         raise TwinInputError(exc.problem, file=file, field=where,
                              expected="a tip pose inside the working range") from None
@@ -387,10 +421,15 @@ def make_soil(sc: Scenario, file: str | None) -> tuple[Any, Any, Any]:
                              field="soil.type", expected=f"one of {', '.join(sorted(soils))}, "
                                                          "or none")
     t = sc.terrain
-    if t.x_m is not None:
-        terrain = Terrain.from_points(np.asarray(t.x_m), np.asarray(t.z_m), 0.01)
-    else:
-        terrain = Terrain.flat(0.5, 9.0, dx=0.01, z=t.ground_z_m)
+    field_name = "terrain.x_m" if t.x_m is not None else "terrain.ground_z_m"
+    try:
+        if t.x_m is not None:
+            terrain = Terrain.from_points(np.asarray(t.x_m), np.asarray(t.z_m), 0.01)
+        else:
+            terrain = Terrain.flat(0.5, 9.0, dx=0.01, z=t.ground_z_m)
+    except TwinInputError as exc:  # Terrain knows neither the scenario nor its field
+        raise TwinInputError(exc.problem, file=file, field=field_name,
+                             expected=exc.expected) from None
     return soils[sc.soil.type], terrain, load_contact_setup()
 
 
@@ -513,6 +552,8 @@ def step(model: TwinModel, s: TwinState) -> TwinState:
     if model.engine is not None:
         strokes = strokes * pm.anti_stall_factor(s.omega.omega_rad_s, model.engine_speed,
                                                  model.engine)
+    if not np.isfinite(strokes).all():  # the circuit would clip a NaN pilot and run on
+        raise SimulationDiverged(f"operator command not finite at t = {s.t:.3f} s")
     u = s.u
     u[model.u_pilot] = pilot_pressures(strokes, model.valve)
     u[model.u_len] = kin.lengths
@@ -537,17 +578,28 @@ def step(model: TwinModel, s: TwinState) -> TwinState:
         if s.omega.omega_rad_s < 0.2 * model.engine_speed:
             raise SimulationDiverged(f"engine stalled at t = {s.t:.3f} s (pump torque "
                                      f"{torque:.0f} N m above the engine's limit)")
-    if not np.all(np.isfinite(x)) or np.max(np.abs(x[model.pressure_idx])) \
-            > model.settings.max_pressure:
-        raise SimulationDiverged(f"hydraulic state not finite or above "
-                                 f"{model.settings.max_pressure / 1e5:.0f} bar at t = {s.t:.3f} s")
-    if not np.all(np.isfinite(mech.q)):
-        raise SimulationDiverged(f"mechanics not finite at t = {s.t:.3f} s")
+    _check_diverged(model, s.t, x, y, mech, s.omega.omega_rad_s)
     # t from the step count, not by summing dt: the sum drifts (2500 x 1 ms = 2.4999999999998 s)
     # and a table's step at 2.5 s would then be applied one macro step late
     s.step_index += 1
     s.x, s.y, s.mech, s.t = x, y, mech, s.step_index * dt
     return s
+
+
+def _check_diverged(model: TwinModel, t: float, x: np.ndarray, y: np.ndarray, mech: MechState,
+                    omega: float) -> None:
+    """SimulationDiverged if a state or output of the step is not finite or a pressure is
+    beyond the limit (a NaN output, e.g. a loss, would otherwise end as a 'complete' run)."""
+    if not np.isfinite(x).all() or np.max(np.abs(x[model.pressure_idx])) \
+            > model.settings.max_pressure:
+        raise SimulationDiverged(f"hydraulic state not finite or above "
+                                 f"{model.settings.max_pressure / 1e5:.0f} bar at t = {t:.3f} s")
+    if not np.isfinite(y).all():
+        raise SimulationDiverged(f"hydraulic outputs not finite at t = {t:.3f} s")
+    if not (np.isfinite(mech.q).all() and np.isfinite(mech.v).all()):
+        raise SimulationDiverged(f"mechanics not finite at t = {t:.3f} s")
+    if not math.isfinite(omega):
+        raise SimulationDiverged(f"engine speed not finite at t = {t:.3f} s")
 
 
 def _soil_force(model: TwinModel, s: TwinState) -> tuple[np.ndarray | None, float]:
