@@ -69,11 +69,160 @@ def test_a_diverging_run_stops_with_a_message_and_keeps_its_log(tmp_path, capsys
     bad = _bad(tmp_path, TABLE, "log_rate_hz = 1000.0",
                "log_rate_hz = 1000.0\ndivergence_pressure_bar = 150.0")
     out = tmp_path / "run.mcap"
+    out.write_bytes(b"an older log")
     assert main(["run", str(bad), "-o", str(out)]) == 3
     err = capsys.readouterr().err.strip()
+    failed = tmp_path / "run.failed.mcap"
     assert "diverged" in err and len(err.splitlines()) == 1
+    assert str(bad) in err and str(failed) in err  # names the scenario and the kept log
+    assert out.read_bytes() == b"an older log"  # a failed run never replaces the -o log (#1)
     from twin.io.reader import RunLog
-    log = RunLog.open(out)
+    log = RunLog.open(failed)
     assert log.run_end["status"].startswith("failed")
     t, p, _ = log.channel("/pump", "p_s_pa")
     assert len(t) > 100 and t[-1] < 13.0
+    assert not (tmp_path / "run.mcap.part").exists()
+
+
+def _stop_at_step(monkeypatch, n: int, error: BaseException) -> None:
+    """Make the n-th macro step raise ``error`` (as a numerical failure or Ctrl-C would)."""
+    from twin import cosim  # noqa: PLC0415
+
+    real, calls = cosim.step, []
+
+    def step(model, s):
+        calls.append(1)
+        if len(calls) == n:
+            raise error
+        return real(model, s)
+
+    monkeypatch.setattr(cosim, "step", step)
+
+
+def _status(path: Path) -> str:
+    from twin.io.reader import RunLog  # noqa: PLC0415
+    return RunLog.open(path).run_end["status"]
+
+
+def test_a_crash_marks_the_log_failed_and_keeps_the_older_log(tmp_path, monkeypatch):
+    """An exception other than a divergence was logged as 'complete' over the old log (#2)."""
+    _stop_at_step(monkeypatch, 150, FloatingPointError("injected at step 150"))
+    out = tmp_path / "run.mcap"
+    out.write_bytes(b"an older log")
+    with pytest.raises(FloatingPointError):  # a bug, not a user error: the traceback stays
+        main(["run", str(TABLE), "-o", str(out), "--duration-s", "0.3"])
+    assert out.read_bytes() == b"an older log"
+    assert _status(tmp_path / "run.failed.mcap") == "failed: FloatingPointError: injected at " \
+                                                    "step 150"
+    assert not (tmp_path / "run.mcap.part").exists()
+
+
+def test_ctrl_c_keeps_the_older_log_and_the_stopped_one_beside_it(tmp_path, monkeypatch,
+                                                                   capsys):
+    _stop_at_step(monkeypatch, 100, KeyboardInterrupt())
+    out = tmp_path / "run.mcap"
+    out.write_bytes(b"an older log")
+    assert main(["run", str(TABLE), "-o", str(out), "--duration-s", "0.3"]) == 130
+    stopped = tmp_path / "run.interrupted.mcap"
+    assert out.read_bytes() == b"an older log"
+    assert _status(stopped) == "interrupted"
+    assert f"log: {stopped}" in capsys.readouterr().out
+
+
+def test_ctrl_c_before_the_first_step_keeps_the_older_log(tmp_path, monkeypatch, capsys):
+    from twin import cosim  # noqa: PLC0415
+
+    def initial_state(model):  # Ctrl-C while the circuit settles, before the step loop
+        raise KeyboardInterrupt
+    monkeypatch.setattr(cosim, "initial_state", initial_state)
+    out = tmp_path / "run.mcap"
+    out.write_bytes(b"an older log")
+    assert main(["run", str(TABLE), "-o", str(out), "--duration-s", "0.3"]) == 130
+    assert capsys.readouterr().err.strip() == "twin run: interrupted"
+    assert out.read_bytes() == b"an older log"
+    assert _status(tmp_path / "run.interrupted.mcap") == "interrupted"
+
+
+def test_a_nan_pilot_is_a_divergence_with_a_failed_log(tmp_path, monkeypatch, capsys):
+    """A NaN operator command ran to a 'complete' run with NaN pilots (#7)."""
+    from twin.motion.operator import ValveTableOperator  # noqa: PLC0415
+
+    real = ValveTableOperator.command
+
+    def command(self, t, *args, **kwargs):
+        cmd = real(self, t, *args, **kwargs)
+        return cmd * float("nan") if t > 0.05 else cmd
+    monkeypatch.setattr(ValveTableOperator, "command", command)
+    out = tmp_path / "run.mcap"
+    assert main(["run", str(TABLE), "-o", str(out), "--duration-s", "0.3"]) == 3
+    err = capsys.readouterr().err.strip()
+    assert "operator command not finite at t = 0.050 s" in err and len(err.splitlines()) == 1
+    assert not out.exists()
+    assert _status(tmp_path / "run.failed.mcap").startswith("failed: operator command not")
+
+
+def _no_model_build(monkeypatch):
+    """Fail if the model is built: the refusal must come before the run."""
+    from twin.cosim import TwinModel  # noqa: PLC0415
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the model was built")
+    monkeypatch.setattr(TwinModel, "from_scenario", refuse)
+
+
+def test_output_onto_a_folder_is_refused_before_the_run(tmp_path, monkeypatch, capsys):
+    """-o d.mcap (a folder) gave a traceback after the whole run and left d.mcap.part (#19)."""
+    _no_model_build(monkeypatch)
+    folder = tmp_path / "d.mcap"
+    folder.mkdir()
+    assert main(["run", str(TABLE), "-o", str(folder)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"{folder}: -o: is a folder" in err
+    assert folder.is_dir() and not any(folder.iterdir())
+    assert not (tmp_path / "d.mcap.part").exists()
+
+
+@pytest.mark.parametrize("value", ["1e7", "inf", "nan", "0", "1e-5"])
+def test_duration_flag_is_held_to_the_scenario_bounds(tmp_path, monkeypatch, capsys, value):
+    """--duration-s 1e7 skipped the scenario's 3600 s bound (#12); below one step nothing ran."""
+    _no_model_build(monkeypatch)
+    assert main(["run", str(TABLE), "--no-log", "--duration-s", value]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert err.startswith("twin run: --duration-s: duration ") and "to 3600 s" in err
+
+
+@pytest.mark.parametrize("source,old,new,field,file", [
+    (TABLE, "[circuit]\n", '[circuit]\npump = "nope.toml"\n', "circuit.pump", "nope.toml"),
+    (TABLE, "[circuit]\n", '[circuit]\npump = "."\n', "circuit.pump", "cannot read"),
+    (TABLE, "[circuit]\n", '[circuit]\nvalve = "nope.toml"\n', "circuit.valve", "nope.toml"),
+    (TABLE, "[circuit]\n", '[machine]\nurdf = "nope.urdf"\n\n[circuit]\n', "machine.urdf",
+     "nope.urdf"),
+    (TABLE, "[circuit]\n", '[machine]\nmachine = "nope.toml"\n\n[circuit]\n',
+     "machine.machine", "nope.toml"),
+    (DIG, 'model = "diesel"', 'model = "diesel"\nparams = "nope.toml"', "engine.params",
+     "nope.toml"),
+])
+def test_a_bad_file_named_by_the_scenario_names_the_scenario_and_field(
+        tmp_path, capsys, source, old, new, field, file):
+    """'twin run: sc/nope.toml: file not found' did not say which scenario field (#17)."""
+    bad = _bad(tmp_path, source, old, new)
+    assert main(["run", str(bad), "--no-log"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert err.startswith(f"twin run: {bad}: {field}: ") and file in err
+
+
+@pytest.mark.parametrize("source,old,new,field", [
+    (TABLE, "duration_s = 13.0", "duration_s = nan", "run.duration_s"),          # #15
+    (DIG, "ground_z_m = 0.0", "ground_z_m = nan", "terrain.ground_z_m"),        # #16
+    (DIG, "x_m = 5.3", "x_m = inf", "operator.via[2].x_m"),                      # #18
+    (TABLE, "duration_s = 13.0", "duration_s = true", "run.duration_s"),         # #9
+    (TABLE, 'function = "arm"', 'function = "boom"', "operator"),               # #13
+])
+def test_non_numbers_and_conflicts_are_refused_in_one_line(tmp_path, capsys, source, old, new,
+                                                           field):
+    bad = _bad(tmp_path, source, old, new)
+    assert main(["run", str(bad), "--no-log"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith(f"twin run: {bad}: {field}: ")

@@ -1,8 +1,10 @@
 """``twin run [SCENARIO] [-o RUN.mcap] [--json]``: run a scenario, log it, print a summary.
 
 Without a scenario it runs the bundled default dig cycle. The log is written to
-``RUN.mcap.part`` and renamed when the run ends, so an existing log is replaced only by a
-finished (or stopped) one; a diverged run keeps what it logged, marked ``failed``.
+``RUN.mcap.part`` and renamed when the run ends: to ``RUN.mcap`` only if the run completed,
+so an existing log is never replaced by a run that did not. A run that diverged or crashed
+keeps what it logged in ``RUN.failed.mcap`` (status ``failed: ...``), a stopped one (Ctrl-C,
+SIGTERM) in ``RUN.interrupted.mcap`` (status ``interrupted``, exit 130).
 """
 
 from __future__ import annotations
@@ -55,51 +57,114 @@ def _scenario_path(arg: str | None) -> Path:
 
 
 def execute(args: argparse.Namespace) -> int:
-    from twin.cosim import TwinModel, simulate  # noqa: PLC0415 (CLI start-up stays fast)
+    from twin.cosim import TwinModel  # noqa: PLC0415 (CLI start-up stays fast)
     from twin.scenario import load_scenario  # noqa: PLC0415
 
     path = _scenario_path(args.scenario)
     sc = load_scenario(path)
-    if args.duration_s is not None and not (args.duration_s > 0 and math.isfinite(args.duration_s)):
-        raise TwinInputError("not a positive duration", field="--duration-s", expected="> 0 s")
-    out = Path(args.output)
-    if not args.no_log and out.suffix != ".mcap":
-        raise TwinInputError("the log must be an .mcap file", field="-o",
-                             expected="a path ending in .mcap")
-    if not args.no_log and not out.parent.exists():
-        raise TwinInputError("folder does not exist", file=out.parent, field="-o")
+    duration = _checked_duration(args.duration_s, sc.run.duration_s, sc.run.macro_step_ms)
+    out = None if args.no_log else _checked_output(Path(args.output))
     model = TwinModel.from_scenario(sc, str(path))
-    duration = args.duration_s or model.settings.duration
-
-    recorder = None
-    part = out.with_name(out.name + ".part")
-    if not args.no_log:
-        from twin.io.sim_log import RunRecorder  # noqa: PLC0415
-        recorder = RunRecorder(part, model)
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
-    status = "complete"
     try:
-        with _Progress(duration, quiet=args.quiet or args.json) as advance:
-            try:
-                _, summary = simulate(model, on_sample=recorder, progress=advance,
-                                      duration=duration)
-                status = summary.status
-            except SimulationDiverged as exc:
-                status = f"failed: {exc}"
-                raise
+        summary, log = _run(model, duration, out, str(path), quiet=args.quiet or args.json)
     finally:
         signal.signal(signal.SIGTERM, previous)
-        if recorder is not None:
-            recorder.close("complete" if status == "complete" else status)
-            os.replace(part, out)
     figures = summary.to_json()
-    if not args.no_log:
-        figures["log"] = str(out)
+    if log is not None:
+        figures["log"] = str(log)
     if args.json:
         print(jsonout.dumps(figures))
     else:
-        _print_summary(sc.meta.name or path.name, figures, None if args.no_log else out)
-    return 0 if status == "complete" else 130
+        _print_summary(sc.meta.name or path.name, figures, log)
+    return 0 if summary.status == "complete" else 130
+
+
+def _checked_duration(arg: float | None, scenario_s: float, macro_step_ms: float) -> float:
+    """The run's duration: ``--duration-s`` if given, held to the scenario's bounds."""
+    from twin.scenario import MAX_DURATION_S  # noqa: PLC0415
+
+    if arg is None:
+        return scenario_s
+    step_s = macro_step_ms * 1e-3
+    if not (math.isfinite(arg) and step_s <= arg <= MAX_DURATION_S):
+        raise TwinInputError(f"duration {arg:g} s", field="--duration-s",
+                             expected=f"{step_s:g} (one macro step) to {MAX_DURATION_S:g} s")
+    return arg
+
+
+def _checked_output(out: Path) -> Path:
+    """The ``-o`` log path, refused before the run if the log could not be put there."""
+    if out.suffix != ".mcap":
+        raise TwinInputError("the log must be an .mcap file", field="-o",
+                             expected="a path ending in .mcap")
+    if not out.parent.exists():
+        raise TwinInputError("folder does not exist", file=out.parent, field="-o")
+    if out.is_dir():
+        raise TwinInputError("is a folder", file=out, field="-o",
+                             expected="a log file path ending in .mcap")
+    return out
+
+
+def _unfinished_log_path(out: Path, status: str) -> Path:
+    """Where the log of a run that did not complete goes: never onto ``out`` itself."""
+    kind = "interrupted" if status == "interrupted" else "failed"
+    return out.with_name(f"{out.stem}.{kind}{out.suffix}")
+
+
+def _run(model, duration: float, out: Path | None, scenario: str, *, quiet: bool):
+    """Simulate, logging to ``out`` (None: no log); the summary and where the log went.
+
+    The log is closed with the run's status whatever ends it, and put in place by
+    :func:`_put_log`. A divergence is re-raised naming the scenario and the kept log."""
+    from twin.cosim import simulate  # noqa: PLC0415
+
+    recorder = None
+    if out is not None:
+        from twin.io.sim_log import RunRecorder  # noqa: PLC0415
+        recorder = RunRecorder(_part_path(out), model)
+    try:
+        with _Progress(duration, quiet=quiet) as advance:
+            _, summary = simulate(model, on_sample=recorder, progress=advance,
+                                  duration=duration)
+    except BaseException as exc:
+        log = _put_log(recorder, out, _status_of(exc))
+        if isinstance(exc, SimulationDiverged):
+            kept = f"; the log so far is in {log}" if log is not None else ""
+            raise SimulationDiverged(f"{scenario}: {exc}{kept}") from None
+        raise
+    return summary, _put_log(recorder, out, summary.status)
+
+
+def _status_of(exc: BaseException) -> str:
+    """The log's end status for a run ended by ``exc``."""
+    if isinstance(exc, KeyboardInterrupt):
+        return "interrupted"
+    if isinstance(exc, SimulationDiverged):
+        return f"failed: {exc}"
+    return f"failed: {type(exc).__name__}: {exc}"  # a bug, not the user's: the traceback follows
+
+
+def _part_path(out: Path) -> Path:
+    return out.with_name(out.name + ".part")
+
+
+def _put_log(recorder, out: Path | None, status: str) -> Path | None:
+    """Close the log with ``status`` and rename it: onto ``out`` only if the run completed,
+    else to :func:`_unfinished_log_path` (an earlier unfinished log there is replaced). If
+    that rename fails, the log stays at ``RUN.mcap.part``. Returns where it is."""
+    if recorder is None or out is None:
+        return None
+    recorder.close(status)
+    part = _part_path(out)
+    target = out if status == "complete" else _unfinished_log_path(out, status)
+    try:
+        os.replace(part, target)
+    except OSError:
+        if status == "complete":
+            raise
+        return part
+    return target
 
 
 def _raise_interrupt(signum, frame):  # pragma: no cover - signal handler
