@@ -15,10 +15,15 @@ import os
 import signal
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from twin.commands import jsonout
 from twin.errors import SimulationDiverged, TwinInputError
 from twin.resources import bundled_path
+
+if TYPE_CHECKING:  # pragma: no cover
+    from twin.cosim import RunSummary, TwinModel
+    from twin.io.sim_log import RunRecorder
 
 DEFAULT_SCENARIO = "dig-clay-1500rpm.toml"
 
@@ -112,7 +117,8 @@ def _unfinished_log_path(out: Path, status: str) -> Path:
     return out.with_name(f"{out.stem}.{kind}{out.suffix}")
 
 
-def _run(model, duration: float, out: Path | None, scenario: str, *, quiet: bool):
+def _run(model: TwinModel, duration: float, out: Path | None, scenario: str, *,
+         quiet: bool) -> tuple[RunSummary, Path | None]:
     """Simulate, logging to ``out`` (None: no log); the summary and where the log went.
 
     The log is closed with the run's status whatever ends it, and put in place by
@@ -149,7 +155,7 @@ def _part_path(out: Path) -> Path:
     return out.with_name(out.name + ".part")
 
 
-def _put_log(recorder, out: Path | None, status: str) -> Path | None:
+def _put_log(recorder: RunRecorder | None, out: Path | None, status: str) -> Path | None:
     """Close the log with ``status`` and rename it: onto ``out`` only if the run completed,
     else to :func:`_unfinished_log_path` (an earlier unfinished log there is replaced). If
     that rename fails, the log stays at ``RUN.mcap.part``. Returns where it is."""
