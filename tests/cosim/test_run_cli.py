@@ -177,7 +177,7 @@ def test_output_onto_a_folder_is_refused_before_the_run(tmp_path, monkeypatch, c
     folder.mkdir()
     assert main(["run", str(TABLE), "-o", str(folder)]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and f"{folder}: -o: is a folder" in err
+    assert len(err.splitlines()) == 1 and f"{folder}: -o: is a directory" in err
     assert folder.is_dir() and not any(folder.iterdir())
     assert not (tmp_path / "d.mcap.part").exists()
 

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 
 from twin.commands import jsonout
 from twin.errors import SimulationDiverged, TwinInputError
+from twin.outputs import check_output, part_path
 from twin.resources import bundled_path
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -99,15 +100,9 @@ def _checked_duration(arg: float | None, scenario_s: float, macro_step_ms: float
 
 
 def _checked_output(out: Path) -> Path:
-    """The ``-o`` log path, refused before the run if the log could not be put there."""
-    if out.suffix != ".mcap":
-        raise TwinInputError("the log must be an .mcap file", field="-o",
-                             expected="a path ending in .mcap")
-    if not out.parent.exists():
-        raise TwinInputError("folder does not exist", file=out.parent, field="-o")
-    if out.is_dir():
-        raise TwinInputError("is a folder", file=out, field="-o",
-                             expected="a log file path ending in .mcap")
+    """The ``-o`` log path, refused before the run if the log could not be put there. An
+    existing log may be replaced (by a run that completes: :func:`_put_log`)."""
+    check_output(out, field="-o", force=True, suffix=".mcap")
     return out
 
 
@@ -128,7 +123,7 @@ def _run(model: TwinModel, duration: float, out: Path | None, scenario: str, *,
     recorder = None
     if out is not None:
         from twin.io.sim_log import RunRecorder  # noqa: PLC0415
-        recorder = RunRecorder(_part_path(out), model)
+        recorder = RunRecorder(part_path(out), model)
     try:
         with _Progress(duration, quiet=quiet) as advance:
             _, summary = simulate(model, on_sample=recorder, progress=advance,
@@ -151,10 +146,6 @@ def _status_of(exc: BaseException) -> str:
     return f"failed: {type(exc).__name__}: {exc}"  # a bug, not the user's: the traceback follows
 
 
-def _part_path(out: Path) -> Path:
-    return out.with_name(out.name + ".part")
-
-
 def _put_log(recorder: RunRecorder | None, out: Path | None, status: str) -> Path | None:
     """Close the log with ``status`` and rename it: onto ``out`` only if the run completed,
     else to :func:`_unfinished_log_path` (an earlier unfinished log there is replaced). If
@@ -162,7 +153,7 @@ def _put_log(recorder: RunRecorder | None, out: Path | None, status: str) -> Pat
     if recorder is None or out is None:
         return None
     recorder.close(status)
-    part = _part_path(out)
+    part = part_path(out)
     target = out if status == "complete" else _unfinished_log_path(out, status)
     try:
         os.replace(part, target)
