@@ -11,6 +11,7 @@ import argparse
 import importlib
 import importlib.util
 import sys
+from typing import NoReturn
 
 from twin import __version__
 from twin.errors import SimulationDiverged, TwinInputError
@@ -37,23 +38,41 @@ def available_commands() -> list[str]:
     return [c for c in COMMANDS if importlib.util.find_spec(_module_name(c)) is not None]
 
 
-def build_parser(only: str | None = None) -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="twin", description=__doc__.splitlines()[0])
+class OneLineArgumentParser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line: ``twin <command>: <message>``.
+
+    argparse prints the whole usage block before its message (2-6 lines); the project's
+    rule is one line on stderr and exit status 2 for every user error. ``--help`` is
+    unchanged. Sub-parsers made by ``add_subparsers`` inherit the class."""
+
+    #: command -> its sub-parser (filled by build_parser), to report unknown flags under it
+    commands: dict[str, argparse.ArgumentParser]
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: {' '.join(message.split())}\n")
+
+
+def build_parser(only: str | None = None) -> OneLineArgumentParser:
+    parser = OneLineArgumentParser(prog="twin", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"twin {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    parser.commands = {}
     for cmd in available_commands():
         p = sub.add_parser(cmd, help=COMMANDS[cmd], description=COMMANDS[cmd])
+        parser.commands[cmd] = p
         if only is None or cmd == only:
             importlib.import_module(_module_name(cmd)).configure(p)
     return parser
-
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     chosen = next((a for a in argv if not a.startswith("-")), None)
     parser = build_parser(chosen if chosen in COMMANDS else None)
-    args = parser.parse_args(argv)
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:  # argparse would name "twin", not the command the flag was given to
+        parser.commands.get(args.command, parser).error(
+            f"unrecognized arguments: {' '.join(unknown)}")
     if not args.command:
         parser.print_help()
         return 2

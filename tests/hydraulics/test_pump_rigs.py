@@ -297,3 +297,19 @@ def test_pressure_cut_off():
     assert np.max(np.abs(traj.y["q_load"][tail])) * 6e4 < 0.05  # relief closed
     assert np.degrees(np.mean(traj.x["alpha"][tail])) < 2.0
     assert resid < 1.0
+
+
+@pytest.mark.parametrize("word, value", [("true", True), ("No", False), ("1", True),
+                                         ("off", False)])
+def test_boolean_rig_flags_read_true_and_false_words(word, value):
+    assert registry.parse_bool(word) is value
+
+
+def test_boolean_rig_flag_with_another_word_is_refused(capsys):
+    """``--peak maybe`` was read as False and the rig ran; now one line, exit 2, no run."""
+    from twin import cli
+    assert cli.main(["bench", "dpx-dual", "--peak", "maybe", "--json"]) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.splitlines()
+    assert len(lines) == 1 and "--peak" in lines[0] and "'maybe'" in lines[0]
+    assert captured.out == ""

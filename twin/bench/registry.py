@@ -157,12 +157,28 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
                         help="rig flags (--FLAG VALUE ...), --params FILE, --json")
 
 
+#: words a boolean rig flag takes (any case); anything else is refused, not read as False
+TRUE_WORDS = ("1", "true", "yes", "on")
+FALSE_WORDS = ("0", "false", "no", "off")
+
+
+def parse_bool(text: str) -> bool:
+    """``--peak true`` -> True; a word that is neither true nor false is an error (argparse
+    turns the ArgumentTypeError into its one-line usage error)."""
+    word = text.strip().lower()
+    if word in TRUE_WORDS or word in FALSE_WORDS:
+        return word in TRUE_WORDS
+    raise argparse.ArgumentTypeError(
+        f"{text!r} is not a boolean (expected one of {', '.join(TRUE_WORDS + FALSE_WORDS)})")
+
+
 def _rig_parser(spec: RigSpec) -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog=f"twin bench {spec.name}", description=spec.help)
+    from twin.cli import OneLineArgumentParser
+
+    p = OneLineArgumentParser(prog=f"twin bench {spec.name}", description=spec.help)
     for flag, (typ, default, doc, *_) in spec.params.items():
         if typ is bool:
-            p.add_argument(_flag(flag), dest=_ident(flag), default=default,
-                           type=lambda s: s.lower() in ("1", "true", "yes", "on"),
+            p.add_argument(_flag(flag), dest=_ident(flag), default=default, type=parse_bool,
                            help=f"{doc} (default {default})")
         else:
             p.add_argument(_flag(flag), dest=_ident(flag), type=typ, default=default,

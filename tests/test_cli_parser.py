@@ -1,0 +1,42 @@
+"""The ``twin`` argument parser: a usage error is one line on stderr and exit status 2."""
+
+from __future__ import annotations
+
+import pytest
+
+from twin import cli
+
+
+def exit_status(argv: list[str]) -> int:
+    """What ``twin ARGV`` exits with (argparse stops by SystemExit, commands return)."""
+    try:
+        return cli.main(argv)
+    except SystemExit as stop:
+        return int(stop.code or 0)
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["run", "scenario.toml", "--duration-s", "abc"],
+     ["twin run: ", "--duration-s", "invalid float value: 'abc'"]),
+    (["run", "scenario.toml", "--no-such-flag"], ["twin run: ", "--no-such-flag"]),
+    (["replay", "f.csv", "--mode", "fast"], ["twin replay: ", "--mode", "'fast'"]),
+    (["replay"], ["twin replay: ", "FIELD"]),
+    (["no-such-command"], ["twin: ", "'no-such-command'"]),
+    (["bench", "fc-steady", "--x-cm", "4"], ["twin bench fc-steady: ", "--x-cm 4"]),
+    (["bench", "fc-steady", "--x-mm", "four"], ["twin bench fc-steady: ", "--x-mm",
+                                                  "'four'"]),
+])
+def test_usage_errors_are_one_line_exit_2(argv, words, capsys):
+    assert exit_status(argv) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.splitlines()
+    assert len(lines) == 1, captured.err
+    assert "usage:" not in captured.err and captured.out == ""
+    for word in words:
+        assert word in lines[0]
+
+
+def test_help_still_prints_the_usage(capsys):
+    assert exit_status(["replay", "--help"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage: twin replay") and "--engine-rpm" in out
