@@ -313,3 +313,34 @@ def test_boolean_rig_flag_with_another_word_is_refused(capsys):
     lines = captured.err.splitlines()
     assert len(lines) == 1 and "--peak" in lines[0] and "'maybe'" in lines[0]
     assert captured.out == ""
+
+
+def test_fc_step_that_does_not_fit_the_run_is_one_line_exit_2(capsys):
+    """A load step ending after --t-end-s gave a 'zero-size array' traceback."""
+    from twin import cli
+    argv = ["bench", "fc-step", "--t-step-s", "5", "--t-hold-s", "4", "--t-end-s", "1"]
+    assert cli.main(argv) == 2
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == 1 and "9.2 s" in lines[0] and "--t-end-s 1" in lines[0]
+    with pytest.raises(TwinInputError, match="t-step"):
+        fc_step(t_step_s=0.5, t_hold_s=0.3, rise_ms=200.0, t_end_s=1.0)  # ends at 1.0 s
+
+
+def test_frequency_rig_without_a_measurable_delay_says_so():
+    """20 Hz over 2 periods: the swash never settles into a periodic swing, so there is no
+    delay to read. It was NaN with exit 0; now None (null in --json) and a note why."""
+    res = pump_frequency(freq_hz=20.0, periods=2, mode="stroke")
+    assert res.scalars["delay_ms"] is None and res.scalars["phase_deg"] is None
+    assert any("delay_ms and phase_deg not measured" in n for n in res.notes)
+    assert 0 < res.scalars["amplitude_ratio"] < 1
+
+
+def test_a_figure_a_rig_could_not_compute_is_named_in_a_note(monkeypatch):
+    from twin.results import RigResult
+
+    def fake(x: float = 1.0) -> RigResult:
+        return RigResult("fake", {"a": 1.0, "b": float("nan"), "c": None}, notes=["c: why"])
+
+    monkeypatch.setitem(registry._RIGS, "fake", registry.RigSpec("fake", "a test", fake))
+    result = registry.run_rig("fake")
+    assert result.notes == ["c: why", "not computed in this run: b"]

@@ -242,3 +242,12 @@ def test_bad_parameter_file_refused_by_the_cli(case, tmp_path, capsys):
     assert code == 2
     assert len(err.splitlines()) == 1 and "Traceback" not in err
     assert str(path) in err and field in err and expected in err
+
+
+def test_dual_run_too_short_for_the_hold_figures_is_refused(capsys):
+    """--t-end-s 1 ended before the 3.5-4 s hold window: four NaN figures with exit 0."""
+    assert main(["bench", "dpx-dual", "--t-end-s", "1", "--json"]) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.splitlines()
+    assert len(lines) == 1 and "--t-end-s = 1" in lines[0] and "between 4 and 600" in lines[0]
+    assert captured.out == ""

@@ -198,6 +198,16 @@ def _smooth_step(t, t0, rise):
     return 0.5 * (1 + ca.tanh((t - t0 - 0.5 * rise) / (0.25 * rise)))
 
 
+def _check_step_fits(t_step: float, t_hold: float, rise: float, t_end: float) -> None:
+    """The figures of fc-step are read before, during and after the load pulse: all three
+    must lie in the run (a pulse ending after --t-end-s left an empty array to average)."""
+    if not t_step + t_hold + rise < t_end:
+        raise TwinInputError(
+            f"the load step ends at {t_step + t_hold + rise:g} s (--t-step-s {t_step:g} + "
+            f"--t-hold-s {t_hold:g} + --rise-ms {rise * 1e3:g}), after --t-end-s {t_end:g}",
+            field="rig fc-step", expected="t-step + t-hold + rise < t-end")
+
+
 @rig("fc-step", "flow compensator load step of §6.3.4 / Figs. 7.7-7.9: line U from 30 bar "
      "to LOAD and back; spool position and pressures",
      params={"load-bar": (float, 120.0, "load step height, bar (110/120/150 in the thesis)",
@@ -215,10 +225,11 @@ def fc_step(load_bar: float = 120.0, q_in_lpm: float = 10.0, base_bar: float = 3
     """Load pulse on line U (the bench relief downstream of the load throttle, §6.3.4):
     the spool first closes the intermediate edge, then P catches up and the spool
     returns to the critical opening; on the way down it opens wider (Fig. 7.6)."""
+    rise = rise_ms * 1e-3
+    _check_step_fits(t_step_s, t_hold_s, rise, t_end_s)
     params = _pump_params(params_file).replace(fc__preload_shift=0.0)
     fc, oil, bench = params.fc, _oil(), BENCH
     q_in = q_in_lpm * LPM
-    rise = rise_ms * 1e-3
 
     def load(t):
         up = _smooth_step(t, t_step_s, rise)
@@ -445,10 +456,15 @@ def pump_frequency(mode: str = "destroke", freq_hz: float = 1.0, speed_rpm: floa
     last = traj.t >= t_end - period
     swing = float(np.ptp(alpha[last]))
     delay = _edge_delays(traj.t, cmd, alpha, freq_hz, rising=(mode == "stroke"))
+    notes = [f"mode {mode}"]
+    if not math.isfinite(delay):
+        notes.append("delay_ms and phase_deg not measured: in the last two periods the swash "
+                     "did not cross the middle of its swing within a period of a command "
+                     "edge (not yet a periodic swing: more --periods may help)")
     scalars = {
         "amplitude_ratio": swing / params.swash.alpha_max,
-        "delay_ms": delay * 1e3,
-        "phase_deg": -360.0 * freq_hz * delay,
+        "delay_ms": delay * 1e3 if math.isfinite(delay) else None,
+        "phase_deg": -360.0 * freq_hz * delay if math.isfinite(delay) else None,
         "alpha_max_deg": float(np.max(alpha[last])) / DEG,
         "alpha_min_deg": float(np.min(alpha[last])) / DEG,
         "p_s_max_bar": float(np.max(traj.x["p_s"][last])) / BAR,
@@ -460,7 +476,7 @@ def pump_frequency(mode: str = "destroke", freq_hz: float = 1.0, speed_rpm: floa
                             "p_s": (traj.x["p_s"], "Pa"), "p_ls": (traj.x["p_ls"], "Pa"),
                             "p_c": (traj.x["p_c"], "Pa"), "x_fc": (traj.x["x_fc"], "m"),
                             "q_out": (traj.y["q_out"], "m3/s")})
-    return RigResult("pump-frequency", scalars, series, notes=[f"mode {mode}"])
+    return RigResult("pump-frequency", scalars, series, notes=notes)
 
 
 # ---------------------------------------------------------------------------------------

@@ -124,7 +124,22 @@ def run_rig(name: str, params_file: str | None = None, **kwargs: Any) -> RigResu
         if not spec.accepts_params_file():
             raise TwinInputError("this rig takes no parameter file", field="--params")
         args["params_file"] = params_file
-    return spec.func(**args)
+    result = spec.func(**args)
+    _note_missing_figures(result)
+    return result
+
+
+def _is_missing(value: Any) -> bool:
+    return value is None or (isinstance(value, float) and not math.isfinite(value))
+
+
+def _note_missing_figures(result: RigResult) -> None:
+    """A figure a rig could not compute (None or NaN: null in --json) is named in a note,
+    unless the rig's own notes already say why."""
+    unexplained = [k for k, v in result.scalars.items()
+                   if _is_missing(v) and not any(k in note for note in result.notes)]
+    if unexplained:
+        result.notes.append(f"not computed in this run: {', '.join(unexplained)}")
 
 
 def _check_range(rig_name: str, flag: str, decl: ParamDecl, value: Any) -> None:
@@ -194,7 +209,8 @@ def _print_table(result: RigResult) -> None:
     print(f"rig {result.name}")
     width = max((len(k) for k in result.scalars), default=0)
     for key, value in result.scalars.items():
-        txt = f"{value:.6g}" if isinstance(value, float) and math.isfinite(value) else value
+        txt = "n/a" if _is_missing(value) else f"{value:.6g}" if isinstance(value, float) \
+            else value
         print(f"  {key:<{width}}  {txt}")
     for note in result.notes:
         print(f"  note: {note}")

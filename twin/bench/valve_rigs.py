@@ -208,6 +208,10 @@ def dual_schedule(c: Circuit, speed_rpm: float, p_load1_bar: float, p_load2_bar:
                     B2__p=p_load2_bar * BAR)
 
 
+#: window of the dpx-dual hold figures after the settle (s): both spools at full stroke
+DUAL_HOLD_S = (2.5, 3.0)
+
+
 def dual_circuit(ls_bleed_mm: float | None = None, params_file: str | None = None) -> Circuit:
     return _circuit(_spec("dpx-dual", "pump", [("source:A1", "tank"), ("tank", "source:B2")],
                           ls_bleed_mm), params_file)
@@ -220,7 +224,8 @@ def dual_circuit(ls_bleed_mm: float | None = None, params_file: str | None = Non
              "p-load2-bar": (float, 50.0, "load on port B of section 2, bar", (0.0, 300.0)),
              "peak": (bool, False, "250 bar peak on port A of section 1 at full spool"),
              "ls-bleed-mm": (float, 0.75, "LS line bleed to tank (§6.5.2), mm", (0.05, 3.0)),
-             "t-end-s": (float, 10.0, "run length, s", (1.0, 600.0)),
+             # the hold figures average the run from 3.5 to 4 s: a shorter run has none
+             "t-end-s": (float, 10.0, "run length, s", (SETTLE_S + DUAL_HOLD_S[1], 600.0)),
              "dt-ms": (float, 1.0, "fixed integration step, ms", (0.01, 5.0)),
              "reference": (bool, False, "also solve with scipy Radau; report the difference")})
 def dpx_dual(speed_rpm: float = 1000.0, p_load1_bar: float = 100.0, p_load2_bar: float = 50.0,
@@ -236,7 +241,7 @@ def dpx_dual(speed_rpm: float = 1000.0, p_load1_bar: float = 100.0, p_load2_bar:
         "s1.q_port_a": "m3/s", "s2.q_port_b": "m3/s", "pump.swash_fraction": "1",
         "pump.dp_fc": "Pa"})
     t = traj.t
-    hold = (t > SETTLE_S + 2.5) & (t < SETTLE_S + 3.0)
+    hold = (t > SETTLE_S + DUAL_HOLD_S[0]) & (t < SETTLE_S + DUAL_HOLD_S[1])
     scalars = {
         "q1_hold_lpm": float(np.mean(ts["s1_q_port_a"][hold])) / LPM,
         "q2_hold_lpm": float(np.mean(ts["s2_q_port_b"][hold])) / LPM,
