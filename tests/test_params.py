@@ -64,6 +64,13 @@ def test_good_file_in_si(tmp_path):
         ('[spool]', '[spool]\nmas = { value = 1, unit = "g", source = "x" }', "spool.mas",
          "unknown key"),
         ('unit = "cm3"', 'unit = "bar"', "chamber.volume.unit", "is a pressure"),
+        # numpy read a quoted number and a boolean as numbers (audit #10)
+        ('value = 2, unit = "cm3"', 'value = "2", unit = "cm3"', "chamber.volume",
+         "'2' is not a number"),
+        ('value = 2, unit = "cm3"', 'value = true, unit = "cm3"', "chamber.volume",
+         "True is not a number"),
+        ('y = [0, 1, 3]', 'y = [0, "1", 3]', "area.y", "not a number"),
+        ('y = [0, 1, 3]', 'y = [0, false, 3]', "area.y", "not a number"),
     ],
 )
 def test_bad_files_are_refused_with_file_field_and_expectation(tmp_path, old, new, field,
@@ -82,3 +89,18 @@ def test_missing_file_and_bad_toml(tmp_path):
         load_params(tmp_path / "nope.toml", SCHEMA)
     with pytest.raises(TwinInputError, match="not valid TOML"):
         load_params(write(tmp_path, "x = = 1"), SCHEMA)
+
+
+def test_pump_leak_diameter_has_a_maximum(tmp_path):
+    """A 700 mm leakage orifice was accepted: there was no maximum."""
+    from twin.hydraulics.pump import load_pump
+    from twin.resources import data_path
+
+    text = data_path("mvp60.toml").read_text()
+    old = "leak_diameter = { value = 0.7,"
+    assert old in text
+    path = write(tmp_path, text.replace(old, "leak_diameter = { value = 700,"))
+    with pytest.raises(TwinInputError, match=r"pump.leak_diameter: value 700 mm is above the "
+                                             r"maximum \(expected <= 3 mm\)"):
+        load_pump(path)
+    load_pump(write(tmp_path, text.replace(old, "leak_diameter = { value = 3,")))

@@ -145,7 +145,18 @@ def _check_range(val: np.ndarray, spec: Spec, name: str, file: str, unit: str) -
                              file=file, field=name, expected=f"<= {fmt(spec.max)}")
 
 
+def _only_numbers(raw: Any) -> bool:
+    """True for a TOML number or a (nested) list of them. numpy would read the string
+    "0.7" and the boolean true as numbers: a quoted value or a flag is a typo, not data."""
+    if isinstance(raw, list):
+        return all(_only_numbers(v) for v in raw)
+    return isinstance(raw, int | float) and not isinstance(raw, bool)
+
+
 def _number_array(raw: Any, name: str, file: str) -> np.ndarray:
+    if not _only_numbers(raw):
+        raise TwinInputError(f"{raw!r} is not a number or list of numbers", file=file,
+                             field=name, expected="numbers, without quotes")
     try:
         arr = np.asarray(raw, dtype=float)
     except (TypeError, ValueError):

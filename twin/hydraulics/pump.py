@@ -140,7 +140,9 @@ _SWASH_SCHEMA = {
     "pump.displacement": Spec("displacement", positive=True),
     "pump.swash_max": Spec("angle", positive=True, max=np.radians(30.0)),
     "pump.outlet_volume": Spec("volume", positive=True),
-    "pump.leak_diameter": Spec(_L, min=0.0),
+    # 3 mm leaks ~64 l/min at 250 bar, half the pump's flow at 1500 r/min (0.7 mm: ~3.5);
+    # a wider orifice is no longer a pump's internal leakage (also the bound of a fit)
+    "pump.leak_diameter": Spec(_L, min=0.0, max=3e-3),
     "pump.cavity_pressure": Spec("pressure", positive=True),
     "control.piston_diameter": Spec(_L, positive=True),
     "control.lever_arm": Spec(_L, positive=True),
