@@ -75,6 +75,7 @@ BAD = {
                                                                  "unit 'furlong'"]),
     "header_only": ("time_s,p_pump_bar\n", [], ["no data rows"]),
     "one_sample": ("time_s,p_pump_bar\n0,1\n", [], ["1 sample(s)", "at least 2"]),
+    "only_time": ("time_s\n0\n0.01\n", [], ["no data column"]),
     "mapped_absent": ("t [s],Pump P [MPa]\n0,1\n0.1,2\n",
                       ['[columns]\n"t [s]" = "time"\n"Pump P [MPa]" = "p_pump"\n'
                        '"LS [bar]" = "p_ls"\n'],

@@ -74,6 +74,7 @@ def test_clean_log_has_no_issues_and_is_si(tmp_path):
     ("x_x_mm", "x_x", "mm", 1e-3),
     ("x_x_m", "x_x", "m", 1.0),
     ("Pump P [MPa]", "pump_p", "MPa", 1e6),
+    ("fill_m3", "fill", "m3", 1.0),  # a twin run log's field: import failed on it
 ])
 def test_units_parsed_from_headers(header, name, unit, value_si):
     got_name, got_unit = parse_column(header)
@@ -266,6 +267,52 @@ def test_mapping_errors_name_file_and_entry(tmp_path):
         load_mapping(bad)
     with pytest.raises(TwinInputError, match="no \\[columns\\]"):
         load_mapping(write(tmp_path, "[format]\ndecimal = ','\n", "e.toml"))
+
+
+def test_mapping_that_is_a_directory_is_one_line(tmp_path):
+    """IsADirectoryError traceback in import, compare and replay."""
+    with pytest.raises(TwinInputError, match="cannot read"):
+        load_mapping(tmp_path)
+
+
+@pytest.mark.parametrize("rail", ["[0, inf]", "[0, nan]", "[-inf, 400]", "[0, true]"])
+def test_mapping_range_must_be_finite(tmp_path, rail):
+    """[0, inf] flagged every sample as clipped; [0, nan] none."""
+    path = write(tmp_path, f'[columns]\n"P" = {{ channel = "p_pump", unit = "bar", '
+                           f'range = {rail} }}\n', "m.toml")
+    with pytest.raises(TwinInputError, match=r"columns\.'P': range .*finite numbers"):
+        load_mapping(path)
+
+
+def test_mapping_unit_must_agree_with_the_column_brackets(tmp_path):
+    """``"Zeit [ms]" = "time_s"`` read milliseconds as seconds: t 1000 times too long."""
+    text = "Zeit [ms];Q [l/min]\n" + "".join(f"{i * 10};{i}\n" for i in range(5))
+    log = write(tmp_path, text)
+    bad = write(tmp_path, '[columns]\n"Zeit [ms]" = "time_s"\n"Q [l/min]" = "q_pump"\n',
+                "bad.toml")
+    with pytest.raises(TwinInputError) as err:
+        read_field_log(log, bad)
+    assert err.value.one_line() == (
+        f"{log}: column 'Zeit [ms]': the column name says 'ms', the mapping {bad} says 's' "
+        "(expected the unit of the column's brackets, or no unit in the mapping entry)")
+    # the same scale spelt differently is no disagreement; brackets without a unit neither
+    good = write(tmp_path, '[columns]\n"Zeit [ms]" = { channel = "time", unit = "ms" }\n'
+                           '"Q [l/min]" = "q_pump_lpm"\n', "good.toml")
+    assert read_field_log(log, good).time[1] == pytest.approx(0.01)
+    log2 = write(tmp_path, "t [s];P (front)\n0;1\n0.1;2\n", "log2.csv")
+    mapping2 = write(tmp_path, '[columns]\n"t [s]" = "time"\n"P (front)" = "p_pump_bar"\n',
+                     "m2.toml")
+    assert read_field_log(log2, mapping2).values("p_pump")[1] == pytest.approx(2e5)
+
+
+def test_log_with_only_a_time_column_is_refused(tmp_path):
+    """It imported with exit 0 and wrote an MCAP without topics."""
+    with pytest.raises(TwinInputError, match="no data column, only the time"):
+        read_field_log(write(tmp_path, "time_s\n0\n0.01\n0.02\n"))
+    log = write(tmp_path, "t [s];P [bar]\n0;1\n0.1;2\n", "log2.csv")
+    only_time = write(tmp_path, '[columns]\n"t [s]" = "time"\n', "m.toml")
+    with pytest.raises(TwinInputError, match="no data column mapped in .*m.toml"):
+        read_field_log(log, only_time)
 
 
 def test_wrong_dimension_for_canonical_channel_refused(tmp_path):

@@ -8,7 +8,7 @@ unit in every column name::
 A column name is ``<canonical>_<unit>`` (``q_pump_lpm``, ``q_pump_l_min``) or
 ``<name> [<unit>]`` / ``<name> (<unit>)`` (``p_pump [MPa]``). Units understood in the
 ``_<unit>`` suffix (any case): bar, Pa, kPa, MPa, psi, lpm, l_min, deg, rad, rpm, r_min,
-pct/percent, s, ms, mm, m, mm_s, m_s, rad_s, deg_s, N, kN, Nm, degC, Hz, m3_s/m3s, J, kJ,
+pct/percent, s, ms, mm, m, mm_s, m_s, rad_s, deg_s, N, kN, Nm, degC, Hz, m3_s/m3s, m3, J, kJ,
 W, kW (the run log's SI names such as ``p_s_pa`` parse too); in brackets, any unit of
 :mod:`twin.units` (``l/min``, ``r/min``, ``%``...) plus ``1/min`` and ``U/min`` (= r/min).
 
@@ -65,6 +65,7 @@ import numpy as np
 
 from twin import units
 from twin.errors import TwinInputError
+from twin.params import read_input_text
 from twin.resources import data_path
 from twin.results import TimeSeries
 
@@ -87,7 +88,7 @@ SUFFIX_UNITS = {
     "s": "s", "ms": "ms", "mm": "mm", "m": "m",
     "mm_s": "mm/s", "m_s": "m/s", "rad_s": "rad/s", "deg_s": "deg/s",
     "n": "N", "kn": "kN", "nm": "N*m", "degc": "degC", "hz": "Hz", "m3_s": "m3/s",
-    "m3s": "m3/s", "j": "J", "kj": "kJ", "w": "W", "kw": "kW",
+    "m3s": "m3/s", "m3": "m3", "j": "J", "kj": "kJ", "w": "W", "kw": "kW",
 }
 #: Extra spellings accepted inside brackets.
 BRACKET_ALIASES = {"1/min": "r/min", "U/min": "r/min", "l/m": "l/min", "°": "deg",
@@ -414,11 +415,10 @@ def load_mapping(path: str | Path) -> Mapping:
     """Read a mapping file (TOML, see the module docstring)."""
     path = Path(path)
     where = str(path)
+    text = read_input_text(path)  # missing, a directory, unreadable: one line naming it
     try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise TwinInputError("mapping file not found", file=where) from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
         raise TwinInputError(f"not a TOML file ({exc})", file=where) from None
     unknown = set(raw) - {"columns", "format"}
     if unknown:
@@ -472,10 +472,12 @@ def _mapped_column(col: str, spec: Any, where: str) -> MappedColumn:
                              expected="a unit of twin.units") from None
     rail = spec.get("range")
     if rail is not None:
+        # an infinite end put every sample "at the rail" (all flagged clipped), NaN none
         if (not isinstance(rail, list) or len(rail) != 2
-                or not all(isinstance(v, int | float) for v in rail) or rail[0] >= rail[1]):
+                or not all(isinstance(v, int | float) and not isinstance(v, bool)
+                           and math.isfinite(v) for v in rail) or rail[0] >= rail[1]):
             raise TwinInputError(f"range {rail!r}", file=where, field=field_name,
-                                 expected="[low, high] with low < high")
+                                 expected="[low, high], finite numbers with low < high")
         rail = (float(rail[0]), float(rail[1]))
     return MappedColumn(name, unit, rail)
 
@@ -786,7 +788,8 @@ def _resolve_columns(where: str, table: _Table, mapping: Mapping | None) -> list
                                  expected=f"one of {table.headers} (mapping {mapping.path})")
         for header in table.headers:
             if header in mapping.columns:
-                columns.append(_column_from_mapping(where, header, mapping.columns[header]))
+                columns.append(_column_from_mapping(where, header, mapping.columns[header],
+                                                    mapping.path))
             elif _is_time_header(header):
                 columns.append(_column_from_header(where, header))
         ignored = [h for h in table.headers if h not in {c.header for c in columns}]
@@ -796,6 +799,10 @@ def _resolve_columns(where: str, table: _Table, mapping: Mapping | None) -> list
     else:
         columns = [_column_from_header(where, h) for h in table.headers]
     times = [c for c in columns if c.name == TIME]
+    if times and len(columns) == len(times):  # time stamps alone: nothing to replay
+        source = f" mapped in {mapping.path}" if mapping is not None else ""
+        raise TwinInputError(f"no data column{source}, only the time", file=where,
+                             expected="at least one channel column, such as p_pump_bar")
     if not times:
         raise TwinInputError("no time column", file=where,
                              expected="a first column time_s (or time_ms), or one mapped "
@@ -832,9 +839,12 @@ def _column_from_header(where: str, header: str) -> _Column:
     return _Column(header, name, unit, None)
 
 
-def _column_from_mapping(where: str, header: str, mapped: MappedColumn) -> _Column:
+def _column_from_mapping(where: str, header: str, mapped: MappedColumn,
+                         mapping_file: str) -> _Column:
     unit = mapped.unit
-    if unit is None:
+    if unit is not None:
+        _check_bracket_agrees(where, header, unit, mapping_file)
+    else:
         try:
             unit = bracket_unit(header)
         except _NameError as exc:
@@ -845,6 +855,28 @@ def _column_from_mapping(where: str, header: str, mapped: MappedColumn) -> _Colu
                                  file=where, field=f"column {header!r}",
                                  expected='{ channel = "...", unit = "..." }')
     return _Column(header, mapped.channel, unit, mapped.rail)
+
+
+def _check_bracket_agrees(where: str, header: str, unit: str, mapping_file: str) -> None:
+    """A unit in the mapping must not contradict the one in the column's brackets:
+    ``"Zeit [ms]" = "time_s"`` read milliseconds as seconds (1000 times too long)."""
+    try:
+        said = bracket_unit(header)
+    except _NameError:
+        return  # brackets that hold no unit ("Pump (front)"): the mapping gives it
+    if said is None or _same_unit(said, unit):
+        return
+    raise TwinInputError(f"the column name says {said!r}, the mapping {mapping_file} says "
+                         f"{unit!r}", file=where, field=f"column {header!r}",
+                         expected="the unit of the column's brackets, or no unit in the "
+                                  "mapping entry")
+
+
+def _same_unit(a: str, b: str) -> bool:
+    """Two unit strings for the same scale (``l/min`` and ``lpm``)."""
+    return units.dimension_of(a) == units.dimension_of(b) and all(
+        math.isclose(units.to_si(v, a), units.to_si(v, b), rel_tol=1e-12, abs_tol=1e-12)
+        for v in (0.0, 1.0))
 
 
 def _check_dimension(where: str, col: _Column) -> None:
