@@ -71,6 +71,11 @@ SETTLE_S = 0.5
 GAP_SETTLE_S = 0.5
 #: Macro step of the replay (s), as the co-simulation's default.
 REPLAY_DT = 1e-3
+#: Longest log a replay runs (s of log time), as a scenario's run.duration_s: one time
+#: stamp out of place (1e300 s) asked for more steps than memory holds.
+MAX_REPLAY_S = 3600.0
+#: Engine speeds a replay accepts for --engine-rpm (r/min), as a scenario's engine.speed_rpm.
+ENGINE_RPM_RANGE = (600.0, 3000.0)
 MODES = ("hydraulics", "full")
 
 
@@ -371,6 +376,29 @@ class ReplayInputs:
         return ok
 
 
+def check_engine_rpm(engine_rpm: float | None) -> None:
+    """``--engine-rpm``: None (the log's engine speed) or a finite speed in
+    :data:`ENGINE_RPM_RANGE` (NaN gave a swash of 1e300 rad, 0 and negatives ran)."""
+    low, high = ENGINE_RPM_RANGE
+    if engine_rpm is not None and not low <= engine_rpm <= high:  # False for NaN
+        raise TwinInputError(f"{engine_rpm:g} r/min", field="--engine-rpm",
+                             expected=f"an engine speed from {low:g} to {high:g} r/min")
+
+
+def _check_span(log: FieldLog, dt: float) -> None:
+    """At most :data:`MAX_REPLAY_S` of log time; the error names the row that stretches it."""
+    t0, t1 = float(log.time[0]), float(log.time[-1])
+    if t1 - t0 <= MAX_REPLAY_S:
+        return
+    i = int(np.argmax(np.diff(log.time)))  # the interval that stretches the log
+    row = int(log.rows[i + 1]) if log.rows is not None else i + 2
+    raise TwinInputError(
+        f"the log spans t = {t0:g} .. {t1:g} s ({(t1 - t0) / dt:.3g} replay steps of "
+        f"{dt * 1e3:g} ms); its longest interval, {log.time[i + 1] - log.time[i]:.3g} s, "
+        f"ends at row {row} (t = {log.time[i + 1]:g} s)", file=log.source, field="time",
+        expected=f"at most {MAX_REPLAY_S:g} s of log time (a time stamp out of place?)")
+
+
 def _usable(log: FieldLog, name: str) -> bool:
     return name in log and bool(log.valid(name).any())
 
@@ -378,7 +406,10 @@ def _usable(log: FieldLog, name: str) -> bool:
 def inputs_from_field(log: FieldLog, *, dt: float = REPLAY_DT, functions: Sequence[str] =
                       FUNCTIONS, engine_rpm: float | None = None) -> ReplayInputs:
     """The replay inputs of a field log; TwinInputError naming the file and the channel
-    when the log cannot drive a replay (no pilot pressure, no engine speed)."""
+    when the log cannot drive a replay (no pilot pressure, no engine speed, longer than
+    :data:`MAX_REPLAY_S`), or for an ``engine_rpm`` out of :data:`ENGINE_RPM_RANGE`."""
+    check_engine_rpm(engine_rpm)
+    _check_span(log, dt)
     pilots, notes = {}, []
     for f in functions:
         a, b = (log.interpolator(f"pilot_{f}_{s}") if _usable(log, f"pilot_{f}_{s}") else None
@@ -547,7 +578,8 @@ def default_scenario(engine_rpm: float, soil: str, duration_s: float) -> Any:
 
     return parse_scenario({
         "meta": {"name": "replay", "description": "field-log replay (default scenario)"},
-        "engine": {"speed_rpm": min(max(engine_rpm, 600.0), 3000.0), "model": "ideal"},
+        "engine": {"speed_rpm": min(max(engine_rpm, ENGINE_RPM_RANGE[0]), ENGINE_RPM_RANGE[1]),
+                   "model": "ideal"},
         "soil": {"type": soil},
         "operator": {"kind": "valve-table",
                      "valve": [{"function": "bucket", "time_s": [0.0, 1.0],
@@ -815,7 +847,8 @@ def field_log_from_run(path: str | Path) -> FieldLog | None:
 
 
 __all__ = [
-    "FALLBACK_PORT_PRESSURE", "GAP_SETTLE_S", "MODES", "REPLAY_PARAMETERS",
+    "ENGINE_RPM_RANGE", "FALLBACK_PORT_PRESSURE", "GAP_SETTLE_S", "MAX_REPLAY_S", "MODES",
+    "REPLAY_PARAMETERS", "check_engine_rpm",
     "HydraulicReplayModel", "HydraulicRun", "PilotReplayOperator", "ReplayInputs",
     "ReplayParameter", "ReplayResult", "field_log_from_run", "hydraulic_result",
     "inputs_from_field", "nominal_values", "pump_and_valve", "replay", "replay_circuit_spec",

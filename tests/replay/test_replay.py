@@ -184,3 +184,102 @@ def test_bad_logs_end_in_one_line_and_exit_2(tmp_path, capsys, content, where):
     assert len(err.splitlines()) == 1 and str(bad) in err and where in err
     assert "Traceback" not in err
     assert digest(bad) == before and not (tmp_path / "out.mcap").exists()
+
+
+def short_log(tmp_path: Path, rows: int = 100) -> Path:
+    """The first ``rows`` samples of the sample log (0.5 s at 200 Hz)."""
+    lines = SAMPLE.read_text().splitlines()
+    header = [i for i, line in enumerate(lines) if not line.startswith("#")][0]
+    short = tmp_path / "short.csv"
+    short.write_text("\n".join(lines[: header + 1 + rows]) + "\n")
+    return short
+
+
+def replay_exit(argv: list[str], capsys) -> tuple[int, str]:
+    code = main(["replay", *argv])
+    return code, capsys.readouterr().err.strip()
+
+
+@pytest.mark.parametrize("name, words", [
+    ("r.csv", ["r.csv", "-o", "ending in .mcap"]),
+    ("keep.mcap", ["keep.mcap", "output exists", "--force"]),
+    ("d.mcap", ["d.mcap", "is a directory"]),
+    ("short.csv", ["short.csv", "would overwrite an input"]),
+    ("nodir/x.mcap", ["nodir", "folder does not exist"]),
+])
+def test_replay_output_is_checked_before_the_run(tmp_path, capsys, name, words):
+    """-o took any extension and replaced an existing file; a directory was a traceback
+    after the whole replay (audit #5, #20)."""
+    field = short_log(tmp_path)
+    (tmp_path / "keep.mcap").write_bytes(b"precious")
+    (tmp_path / "d.mcap").mkdir()
+    kept = {p: digest(p) for p in (field, tmp_path / "keep.mcap")}
+    code, err = replay_exit([str(field), "-o", str(tmp_path / name)], capsys)
+    assert code == 2 and len(err.splitlines()) == 1, err
+    assert all(w in err for w in words), err
+    assert {p: digest(p) for p in kept} == kept
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["d.mcap", "keep.mcap", "short.csv"]
+
+
+def test_default_output_is_not_replaced_without_force(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    field = short_log(tmp_path)
+    default = tmp_path / "short.replay.mcap"
+    default.write_bytes(b"an earlier replay")
+    code, err = replay_exit([str(field)], capsys)
+    assert code == 2 and "short.replay.mcap" in err and "--force" in err
+    assert default.read_bytes() == b"an earlier replay"
+    assert main(["replay", str(field), "--force"]) == 0
+    assert RunLog.open(default).complete
+    assert not (tmp_path / ".short.replay.mcap.part").exists()
+
+
+@pytest.mark.parametrize("rpm", ["nan", "0", "-1500", "inf", "599", "3001"])
+def test_engine_rpm_out_of_range_is_refused(tmp_path, capsys, rpm):
+    """NaN gave a log with a swash of 1e300 rad and exit 0; 0 and -1500 ran too."""
+    text = "time_s,pilot_bucket_a_bar,p_pump_bar\n0,0,20\n0.01,1,21\n0.02,2,22\n"
+    field = tmp_path / "noengine.csv"
+    field.write_text(text)
+    code, err = replay_exit([str(field), "-o", str(tmp_path / "n.mcap"), "--engine-rpm", rpm],
+                            capsys)
+    assert code == 2 and len(err.splitlines()) == 1
+    assert "--engine-rpm" in err and "600 to 3000 r/min" in err
+    assert not (tmp_path / "n.mcap").exists()
+
+
+def test_log_stretched_by_a_wrong_time_stamp_names_the_row(tmp_path, capsys):
+    """One time stamp of 1e300 s imported with a warning, then replay asked numpy for
+    1e303 steps: 'Maximum allowed size exceeded'."""
+    field = short_log(tmp_path, rows=10)
+    lines = field.read_text().splitlines()
+    row = len(lines) - 4  # 1-based line number of the sixth-last line
+    cells = lines[row - 1].split(",")
+    lines[row - 1] = ",".join(["1e300", *cells[1:]])
+    field.write_text("\n".join(lines) + "\n")
+    code, err = replay_exit([str(field), "-o", str(tmp_path / "ht.mcap")], capsys)
+    assert code == 2 and len(err.splitlines()) == 1, err
+    assert f"ends at row {row} (t = 1e+300 s)" in err and "at most 3600 s" in err
+    assert not (tmp_path / "ht.mcap").exists()
+
+
+def test_output_is_written_whole_or_not_at_all(tmp_path):
+    """The replay's output helper: the old file stays on an error, the .part goes; a
+    directory made at the output meanwhile is one line, not IsADirectoryError."""
+    from twin.commands.output_file import part_path, replacing
+    from twin.errors import TwinInputError
+
+    out = tmp_path / "run.mcap"
+    out.write_bytes(b"old")
+    with pytest.raises(RuntimeError), replacing(out) as tmp:
+        tmp.write_bytes(b"half")
+        raise RuntimeError("the replay failed")
+    assert out.read_bytes() == b"old" and not part_path(out).exists()
+    with replacing(out) as tmp:
+        tmp.write_bytes(b"new")
+    assert out.read_bytes() == b"new"
+    later = tmp_path / "later.mcap"
+    with pytest.raises(TwinInputError, match="later.mcap: cannot write"), \
+            replacing(later) as tmp:
+        tmp.write_bytes(b"new")
+        later.mkdir()
+    assert not part_path(later).exists()

@@ -5,17 +5,18 @@ Drives the twin with a field log's pilot pressures and engine speed (:mod:`twin.
 as thesis Fig. 7.33 did; ``full`` runs the coupled machine with the soil of ``--soil``.
 The output is a twin run log with the field log attached, on the field log's clock:
 ``twin compare FIELD RUN`` and ``twin view RUN --field FIELD`` work on it. The input is
-only read; the log is written to a temporary file and renamed when complete.
+only read; an existing output (``-o``, or the default ``<FIELD stem>.replay.mcap``) is
+kept unless ``--force``; the log is written to a temporary file and renamed when complete.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
 from twin.commands import jsonout
+from twin.commands.output_file import check_output, replacing
 from twin.errors import TwinInputError
 
 
@@ -40,6 +41,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--log-rate", type=float, default=1000.0, metavar="HZ",
                         help="samples per simulated second in the run log (default 1000)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.add_argument("--force", action="store_true", help="replace an existing RUN.mcap")
 
 
 def default_output(field: Path) -> Path:
@@ -53,10 +55,11 @@ def execute(args: argparse.Namespace) -> int:
 
     field = Path(args.field)
     out = Path(args.output) if args.output else default_output(field)
-    if field.exists() and out.exists() and out.resolve() == field.resolve():
-        raise TwinInputError("is the input field log", file=out, expected="another output path")
+    check_output(out, suffix=".mcap", force=args.force,
+                 inputs=(field, args.mapping, args.scenario, args.pump, args.valve))
     if not args.log_rate > 0:
         raise TwinInputError(f"{args.log_rate}", field="--log-rate", expected="> 0 Hz")
+    rp.check_engine_rpm(args.engine_rpm)
     if args.mode == "hydraulics" and args.soil is not None:
         print("twin replay: note: --soil is used by --mode full only", file=sys.stderr)
     scenario = load_scenario(args.scenario) if args.scenario else None
@@ -66,8 +69,7 @@ def execute(args: argparse.Namespace) -> int:
     if args.mode == "full" and (args.pump or args.valve):
         raise TwinInputError("a full replay takes its parameter files from the scenario",
                              field="--pump/--valve", expected="[circuit] pump/valve in --scenario")
-    tmp = out.with_name(f".{out.name}.part")
-    try:
+    with replacing(out) as tmp:
         if args.mode == "full":
             result = rp.replay(log, mode="full", scenario=scenario, scenario_file=args.scenario,
                                soil=args.soil, log_rate_hz=args.log_rate,
@@ -76,9 +78,6 @@ def execute(args: argparse.Namespace) -> int:
             result = rp.replay(log, pump=pump, valve=valve, log_rate_hz=args.log_rate,
                                engine_rpm=args.engine_rpm)
             rp.write_replay_log(result, tmp, field_path=field, pump=pump, valve=valve)
-        os.replace(tmp, out)
-    finally:
-        tmp.unlink(missing_ok=True)
     from twin.io.reader import RunLog
 
     counts = {t: info.message_count for t, info in RunLog.open(out).topics.items()}

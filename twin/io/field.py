@@ -254,7 +254,8 @@ class FieldLog:
     """A measured log: SI channels under canonical names, with the import report.
 
     ``series`` holds every channel on one time base (s); ``suspect`` flags samples that
-    must not be trusted (clipped); ``raw_columns``/``raw_units`` keep what the file said.
+    must not be trusted (clipped); ``raw_columns``/``raw_units`` keep what the file said;
+    ``rows`` the row number of every sample (as in the report), to name a row in errors.
     """
 
     source: str
@@ -264,6 +265,7 @@ class FieldLog:
     suspect: dict[str, np.ndarray]
     report: ImportReport
     gaps: list[tuple[float, float]] = field(default_factory=list)  # (t_before, t_after), s
+    rows: np.ndarray | None = None
 
     @property
     def time(self) -> np.ndarray:
@@ -924,7 +926,7 @@ def _build(where: str, table: _Table, mapping: Mapping | None) -> FieldLog:
     if missing:
         report.add("missing_channel", [], count=len(missing), detail=", ".join(missing))
     report.channels = dict(raw_columns)
-    return FieldLog(where, series, raw_columns, raw_units, suspect, report, gaps)
+    return FieldLog(where, series, raw_columns, raw_units, suspect, report, gaps, rows)
 
 
 def si_unit(dimension: str) -> str:
