@@ -29,7 +29,13 @@ a model that differs from the machine shift the estimate without showing in the 
 
 Figures: NRMSE (%) of swash angle and pump pressure by :func:`twin.analysis.compare.compare`
 before (the given parameter sets) and after (the estimates), offset 0 (the replay runs on
-the log's own clock).
+the log's own clock), from the replays the fit already ran.
+
+Budget: ``max_replays`` bounds every replay the calibration runs - the start, the probes
+around it, the solver's steps and its difference Jacobians (scipy's ``max_nfev`` counts
+the steps only: ``--max-replays 1`` ran 7). When the budget is spent the fit stops at the
+best point the solver had accepted, says so in ``status`` and a note, and gives a
+standard deviation only if the last Jacobian was taken there.
 """
 
 from __future__ import annotations
@@ -37,9 +43,9 @@ from __future__ import annotations
 import datetime as _dt
 import math
 import re
-import tempfile
 import time
 from collections.abc import Sequence
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -52,9 +58,11 @@ from twin.errors import TwinInputError
 from twin.hydraulics.pump import PumpParams, load_pump
 from twin.hydraulics.valve import ValveParams, load_dpx100
 from twin.io.field import FieldLog
+from twin.io.output_file import check_output, replacing
 from twin.replay import (
     REPLAY_PARAMETERS,
     HydraulicReplayModel,
+    HydraulicRun,
     ReplayInputs,
     hydraulic_result,
     inputs_from_field,
@@ -155,11 +163,21 @@ class CalibrationResult:
         }
 
 
+class _BudgetSpent(Exception):
+    """The calibration has run ``max_replays`` replays (raised instead of the next one)."""
+
+
 class _Problem:
-    """Residuals of a replay at the log's valid samples, as a function of scaled values."""
+    """Residuals of a replay at the log's valid samples, as a function of scaled values.
+
+    Every replay goes through :meth:`evaluate`, which counts it against ``budget``.
+    ``current`` is the least-squares search's point so far (scaled values, residuals and
+    the replay): the solver accepts a step only when it lowers the sum of squares, so the
+    lowest of its own evaluations is the point it stands on. Jacobian steps are not
+    candidates."""
 
     def __init__(self, log: FieldLog, model: HydraulicReplayModel, inputs: ReplayInputs,
-                 names: Sequence[str]) -> None:
+                 names: Sequence[str], budget: int) -> None:
         self.model, self.inputs, self.names = model, inputs, list(names)
         self.typical = np.array([REPLAY_PARAMETERS[n].typical for n in names])
         self.channels = {}
@@ -176,9 +194,11 @@ class _Problem:
             raise TwinInputError("no swash or p_pump channel with varying valid values",
                                  file=log.source, field="swash, p_pump",
                                  expected="columns swash_deg and/or p_pump_bar")
+        self.budget = budget
         self.evaluations = 0
         self.switches = 0  # difference steps that landed on another branch
-        self._last: tuple[np.ndarray, np.ndarray] | None = None
+        self.current: tuple[np.ndarray, np.ndarray, HydraulicRun] | None = None
+        self.last_jacobian: tuple[np.ndarray, np.ndarray] | None = None  # (z, J)
 
     def channel_sizes(self) -> list[int]:
         """Residuals per channel, in the order of the residual vector."""
@@ -187,15 +207,25 @@ class _Problem:
     def params(self, z: np.ndarray) -> dict[str, float]:
         return dict(zip(self.names, (z * self.typical).tolist(), strict=True))
 
-    def residuals(self, z: np.ndarray) -> np.ndarray:
+    def evaluate(self, z: np.ndarray) -> tuple[np.ndarray, HydraulicRun]:
+        """One replay at ``z``: (residuals, run). :class:`_BudgetSpent` when none is left."""
+        if self.evaluations >= self.budget:
+            raise _BudgetSpent
         self.evaluations += 1
         run = self.model.run(self.inputs, self.params(z))
         parts = []
         for state, t, y, weight in self.channels.values():
             twin = np.interp(t, self.inputs.t_steps, run.state(state))
             parts.append((twin - y) * weight)
-        r = np.concatenate(parts)
-        self._last = (z.copy(), r)
+        return np.concatenate(parts), run
+
+    def residuals(self, z: np.ndarray) -> np.ndarray:
+        """The least-squares function: a point already replayed is not replayed again."""
+        if self.current is not None and np.array_equal(self.current[0], z):
+            return self.current[1]
+        r, run = self.evaluate(z)
+        if self.current is None or float(r @ r) < float(self.current[1] @ self.current[1]):
+            self.current = (z.copy(), r, run)
         return r
 
     def jacobian(self, z: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
@@ -204,10 +234,7 @@ class _Problem:
         A difference whose replay fits more than :data:`SWITCH_FACTOR` times worse than the
         base point has crossed onto another branch of the replay (module docstring of
         :func:`_best_start`): it is redone backwards, then with twice the step."""
-        if self._last is not None and np.array_equal(self._last[0], z):
-            r0 = self._last[1]
-        else:
-            r0 = self.residuals(z)
+        r0 = self.residuals(z)  # the point the solver stands on: no new replay
         base = float(r0 @ r0)
         jac = np.empty((r0.size, z.size))
         for i in range(z.size):
@@ -218,12 +245,12 @@ class _Problem:
                     continue
                 zi = z.copy()
                 zi[i] += h
-                ri = self.residuals(zi)
+                ri, _ = self.evaluate(zi)
                 if float(ri @ ri) <= SWITCH_FACTOR * base + 1e-300:
                     break
                 self.switches += 1
             jac[:, i] = (ri - r0) / h
-        self._last = (z.copy(), r0)
+        self.last_jacobian = (z.copy(), jac)
         return jac
 
 
@@ -261,8 +288,7 @@ def robust_covariance(jac: np.ndarray, r: np.ndarray, sizes: Sequence[int]) -> n
     return bread @ meat @ bread * m / max(m - n, 1)
 
 
-def _best_start(problem: _Problem, z0: np.ndarray, r0: np.ndarray, lower: np.ndarray,
-                upper: np.ndarray) -> tuple[np.ndarray, str]:
+def _best_start(problem: _Problem, lower: np.ndarray, upper: np.ndarray) -> str:
     """The start of the fit: the given parameters, or the best of the points half a
     ``typical`` away along each parameter when one of them fits better.
 
@@ -273,20 +299,24 @@ def _best_start(problem: _Problem, z0: np.ndarray, r0: np.ndarray, lower: np.nda
     the cycle (the bundled sets latch on the sample log). The given parameters can sit
     on such an isolated branch, where the local model (the Jacobian) says nothing about
     the rest; 2n extra replays look around before the local search starts.
+
+    ``problem.current`` holds the given parameters' replay and becomes the chosen start;
+    returns the note that says which start was taken ("" for the given parameters).
     """
-    best, best_cost, label = z0, float(r0 @ r0), ""
+    assert problem.current is not None
+    z0 = problem.current[0]
+    best, label = problem.current, ""
     for i, name in enumerate(problem.names):
         for sign in (-1.0, 1.0):
             z = z0.copy()
             z[i] = float(np.clip(z0[i] + sign * START_OFFSET, lower[i], upper[i]))
-            r = problem.residuals(z)
-            cost = float(r @ r)
-            if cost < START_GAIN * best_cost:
-                best, best_cost, label = z, cost, f"{name} {'+-'[sign < 0]}{START_OFFSET:g} typical"
-    note = (f"fit started from the given parameters with {label} (it fitted better than "
+            r, run = problem.evaluate(z)
+            if float(r @ r) < START_GAIN * float(best[1] @ best[1]):
+                best, label = (z, r, run), f"{name} {'+-'[sign < 0]}{START_OFFSET:g} typical"
+    problem.current = best
+    return (f"fit started from the given parameters with {label} (it fitted better than "
             "the given values by more than a factor of "
             f"{1 / START_GAIN:g})") if label else ""
-    return best, note
 
 
 def calibrate(log: FieldLog, names: Sequence[str], *, pump: PumpParams | None = None,
@@ -297,47 +327,76 @@ def calibrate(log: FieldLog, names: Sequence[str], *, pump: PumpParams | None = 
 
     start_time = time.perf_counter()
     names = parse_names(list(names))
-    model = model or HydraulicReplayModel(pump or load_pump(), valve or load_dpx100())
+    if max_replays < 1:
+        raise TwinInputError(f"{max_replays}", field="--max-replays", expected=">= 1")
     inputs = inputs_from_field(log, engine_rpm=engine_rpm)
-    problem = _Problem(log, model, inputs, names)
+    model = model or HydraulicReplayModel(pump or load_pump(), valve or load_dpx100())
+    problem = _Problem(log, model, inputs, names, max_replays)
     specs = [REPLAY_PARAMETERS[n] for n in names]
     z0 = np.array([model.nominal[n] for n in names]) / problem.typical
     lower = np.array([p.lower for p in specs]) / problem.typical
     upper = np.array([p.upper for p in specs]) / problem.typical
-    r0 = problem.residuals(z0)
-    z_start, start_note = _best_start(problem, z0, r0, lower, upper)
-    sol = least_squares(problem.residuals, z_start,
-                        jac=lambda z: problem.jacobian(z, lower, upper),
-                        bounds=(lower, upper), method="trf", x_scale=1.0,
-                        max_nfev=max_replays, xtol=XTOL, ftol=FTOL, gtol=1e-8)
-    m = sol.fun.size
-    cov = robust_covariance(sol.jac, sol.fun, problem.channel_sizes())
+    r0, run0 = problem.evaluate(z0)
+    problem.current = (z0, r0, run0)
+    notes = list(inputs.notes)
+    status, jac = _search(problem, lower, upper, notes)
+    z, r, run = problem.current
+    m = r.size
+    if jac is not None:
+        cov = robust_covariance(jac, r, problem.channel_sizes())
+    else:
+        cov = np.full((z.size, z.size), math.nan)
     sigma_z = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(sigma_z, sigma_z)
-    estimates = {p.name: Estimate(p.name, model.nominal[p.name], float(z * t), float(sz * t),
+    estimates = {p.name: Estimate(p.name, model.nominal[p.name], float(zi * t), float(sz * t),
                                   p.unit)
-                 for p, z, t, sz in zip(specs, sol.x, problem.typical, sigma_z, strict=True)}
-    notes = list(inputs.notes) + ([start_note] if start_note else [])
-    at_bound = [p.name for p, z, lo, hi in zip(specs, sol.x, lower, upper, strict=True)
-                if np.isclose(z, lo) or np.isclose(z, hi)]
+                 for p, zi, t, sz in zip(specs, z, problem.typical, sigma_z, strict=True)}
+    at_bound = [p.name for p, zi, lo, hi in zip(specs, z, lower, upper, strict=True)
+                if np.isclose(zi, lo) or np.isclose(zi, hi)]
     if at_bound:
         notes.append(f"on a bound of the parameter table (no real optimum): "
                      f"{', '.join(at_bound)}")
     measured = traces_from_field(log)
     channels = list(problem.channels)
 
-    def figures(params: dict[str, float]) -> dict[str, float]:
-        result = hydraulic_result(model.run(inputs, params))
-        comp = compare(measured, result.traces(), channels=channels, offset_s=0.0)
+    def figures(replayed: HydraulicRun) -> dict[str, float]:
+        comp = compare(measured, hydraulic_result(replayed).traces(), channels=channels,
+                       offset_s=0.0)
         return {ch: comp.channels[ch].to_json()["nrmse_pct"] for ch in channels}
 
-    before = figures({})
-    after = figures(problem.params(sol.x))
     return CalibrationResult(
-        log.source, estimates, before, after, float(r0 @ r0), float(sol.fun @ sol.fun),
-        problem.evaluations + 2, sol.message, m, corr, time.perf_counter() - start_time,
-        notes)
+        log.source, estimates, figures(run0), figures(run), float(r0 @ r0), float(r @ r),
+        problem.evaluations, status, m, corr, time.perf_counter() - start_time, notes)
+
+
+def _search(problem: _Problem, lower: np.ndarray, upper: np.ndarray,
+            notes: list[str]) -> tuple[str, np.ndarray | None]:
+    """The start probes and the least-squares search from ``problem.current`` (left at
+    the estimate); returns the status and the Jacobian at the estimate (None if there is
+    none). Notes go to ``notes``."""
+    try:
+        start_note = _best_start(problem, lower, upper)
+        if start_note:
+            notes.append(start_note)
+        sol = least_squares(problem.residuals, problem.current[0],
+                            jac=lambda z: problem.jacobian(z, lower, upper),
+                            bounds=(lower, upper), method="trf", x_scale=1.0,
+                            max_nfev=problem.budget, xtol=XTOL, ftol=FTOL, gtol=1e-8)
+        status = sol.message
+        if not np.array_equal(sol.x, problem.current[0]):  # scipy moved a start off a bound
+            r, run = problem.evaluate(sol.x)
+            problem.current = (sol.x.copy(), r, run)
+    except _BudgetSpent:
+        status = f"stopped after {problem.evaluations} replays (--max-replays)"
+        notes.append(f"the replay budget (--max-replays {problem.budget}) ran out before the "
+                     "search converged: the estimate is the best point reached, not an "
+                     "optimum")
+    z = problem.current[0]
+    if problem.last_jacobian is not None and np.array_equal(problem.last_jacobian[0], z):
+        return status, problem.last_jacobian[1]
+    notes.append("no standard deviation: no Jacobian was taken at the estimate")
+    return status, None
 
 
 # ============================================================================================
@@ -435,47 +494,57 @@ def rewrite_parameters(text: str, fitted: dict[str, tuple[float, float]], log_na
     return text
 
 
-def write_parameter_sets(result: CalibrationResult, pump: PumpParams, valve: ValveParams,
-                         out: str | Path, *, protect: Sequence[str | Path] = (),
-                         date: str | None = None) -> list[Path]:
-    """Write the calibrated parameter sets; returns the files written.
-
-    The pump set goes to ``out`` when any pump parameter was fitted, the valve set to
-    ``out`` when only valve parameters were, otherwise beside it as ``<stem>-dpx100.toml``.
-    Each file is checked by loading it before it is moved into place. ``protect``: paths
-    that must not be overwritten (the inputs)."""
+def output_targets(names: Sequence[str], out: str | Path) -> dict[str, Path]:
+    """Parameter set -> file of a fit of ``names`` written with ``-o out``: the pump set
+    to ``out`` when any pump parameter is fitted, the valve set to ``out`` when only valve
+    parameters are, otherwise beside it as ``<stem>-dpx100.toml``."""
     out = Path(out)
-    date = date or _dt.date.today().isoformat()
-    log_name = Path(result.source).name
-    fitted = {n: (e.value, e.sigma) for n, e in result.estimates.items()}
-    sets = {REPLAY_PARAMETERS[n].set for n in fitted}
+    sets = {REPLAY_PARAMETERS[n].set for n in names}
     targets = {}
     if "pump" in sets:
         targets["pump"] = out
     if "valve" in sets:
         targets["valve"] = out if "pump" not in sets else out.with_name(out.stem + "-dpx100.toml")
-    guarded = {Path(p).resolve() for p in protect}
-    for target in targets.values():
-        if target.resolve() in guarded:
-            raise TwinInputError("would overwrite an input file", file=target,
-                                 expected="another output path (-o)")
+    return targets
+
+
+def check_outputs(names: Sequence[str], out: str | Path, *,
+                  protect: Sequence[str | Path | None] = (), force: bool = False) -> None:
+    """Refuse, before a fit, files ``-o out`` would write that are not ``.toml``, are
+    inputs (``protect``), directories, or exist without ``force``."""
+    for target in output_targets(names, out).values():
+        check_output(target, suffix=".toml", inputs=protect, force=force)
+
+
+def write_parameter_sets(result: CalibrationResult, pump: PumpParams, valve: ValveParams,
+                         out: str | Path, *, protect: Sequence[str | Path | None] = (),
+                         force: bool = False, date: str | None = None) -> list[Path]:
+    """Write the calibrated parameter sets (:func:`output_targets`); returns the files.
+
+    Each file is written beside its target as ``.<name>.part``, checked by loading it,
+    and renamed when all are; an error leaves every target as it was. ``protect``: paths
+    that must not be overwritten (the inputs); an existing file is replaced only with
+    ``force``."""
+    date = date or _dt.date.today().isoformat()
+    log_name = Path(result.source).name
+    fitted = {n: (e.value, e.sigma) for n, e in result.estimates.items()}
+    targets = output_targets(list(fitted), out)
+    check_outputs(list(fitted), out, protect=protect, force=force)
     texts = {"pump": pump.source.text, "valve": valve.params.text}
     loaders = {"pump": load_pump, "valve": load_dpx100}
-    written = []
-    for set_name, target in targets.items():
-        new = rewrite_parameters(texts[set_name], fitted, log_name, date, set_name)
-        with tempfile.TemporaryDirectory() as tmp:
-            check = Path(tmp) / target.name
-            check.write_text(new)
-            loaders[set_name](check)  # same format and schema as the bundled file
-        try:
-            target.write_text(new)
-        except OSError as exc:
-            raise TwinInputError(f"cannot write ({exc.strerror})", file=target) from None
-        written.append(target)
-    result.files = [str(p) for p in written]
-    return written
+    with ExitStack() as renames:  # all files renamed at the end, or none
+        for set_name, target in targets.items():
+            tmp = renames.enter_context(replacing(target))
+            try:
+                tmp.write_text(rewrite_parameters(texts[set_name], fitted, log_name, date,
+                                                  set_name))
+            except OSError as exc:
+                raise TwinInputError(f"cannot write ({exc.strerror})", file=target) from None
+            loaders[set_name](tmp)  # same format and schema as the bundled file
+    result.files = [str(p) for p in targets.values()]
+    return list(targets.values())
 
 
 __all__ = ["FIT_CHANNELS", "CalibrationResult", "Estimate", "calibrate", "calibrated_source",
-           "parse_names", "rewrite_parameters", "write_parameter_sets"]
+           "check_outputs", "output_targets", "parse_names", "rewrite_parameters",
+           "write_parameter_sets"]

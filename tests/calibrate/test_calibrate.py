@@ -205,3 +205,104 @@ def test_the_shipped_sample_log_is_what_the_generator_makes():
             assert abs(float(a) - float(b)) <= 1.0001 * _last_digit(b), f"row {i}: {a} vs {b}"
     cells = sum(len(r) for r in rows_old)
     assert differing <= 0.005 * cells, f"{differing} of {cells} cells differ"
+
+
+def short_log(tmp_path: Path, rows: int = 300) -> Path:
+    """The first ``rows`` samples of the sample log (1.5 s at 200 Hz)."""
+    lines = SAMPLE.read_text().splitlines()
+    header = [i for i, line in enumerate(lines) if not line.startswith("#")][0]
+    short = tmp_path / "short.csv"
+    short.write_text("\n".join(lines[: header + 1 + rows]) + "\n")
+    return short
+
+
+class CountingModel(HydraulicReplayModel):
+    """The replay model, counting the replays it runs."""
+
+    runs = 0
+
+    def run(self, inputs, params=None):  # noqa: ANN001, ANN201
+        self.runs += 1
+        return super().run(inputs, params)
+
+
+@pytest.fixture(scope="module")
+def counting_model():
+    return CountingModel()
+
+
+@pytest.mark.parametrize("budget", [1, 3])
+def test_max_replays_bounds_every_replay(tmp_path, counting_model, budget):
+    """--max-replays 1 ran 7 replays: scipy's max_nfev does not count the Jacobian's, the
+    start probes or the before/after figures. Now every replay counts and the result says
+    where it stopped."""
+    log = read_field_log(short_log(tmp_path))
+    counting_model.runs = 0
+    result = cal.calibrate(log, ["pump.leak_diameter"], model=counting_model,
+                           max_replays=budget)
+    assert counting_model.runs == result.evaluations == budget
+    assert result.status == f"stopped after {budget} replays (--max-replays)"
+    assert any(f"--max-replays {budget}) ran out" in n for n in result.notes)
+    est = result.estimates["pump.leak_diameter"]
+    assert est.value == est.start == pytest.approx(0.7e-3)  # no step was taken
+    if budget == 1:  # no Jacobian: no standard deviation, said so
+        assert not np.isfinite(est.sigma) and est.to_json()["sigma"] is None
+        assert any("no standard deviation" in n for n in result.notes)
+    assert result.after == result.before
+
+
+def test_replay_count_is_the_replays_run(tmp_path, counting_model):
+    log = read_field_log(short_log(tmp_path))
+    counting_model.runs = 0
+    result = cal.calibrate(log, ["pump.leak_diameter"], model=counting_model, max_replays=40)
+    assert counting_model.runs == result.evaluations < 40
+    assert "--max-replays" not in result.status
+    assert np.isfinite(result.estimates["pump.leak_diameter"].sigma)
+
+
+@pytest.mark.parametrize("name, params, words", [
+    ("other_log.csv", "swash.damping", ["other_log.csv", "-o", "ending in .toml"]),
+    ("keep.toml", "swash.damping", ["keep.toml", "output exists", "--force"]),
+    ("new.toml", "swash.damping,meter_in.area_scale",  # the sibling exists
+     ["new-dpx100.toml", "output exists", "--force"]),
+    ("d.toml", "swash.damping", ["d.toml", "is a directory"]),
+])
+def test_calibrate_outputs_are_checked_before_the_fit(tmp_path, capsys, name, params, words):
+    """-o wrote any path in place: it turned another field log into TOML, and replaced
+    the <stem>-dpx100.toml sibling silently (audit #4)."""
+    log = short_log(tmp_path)
+    for kept in ("other_log.csv", "keep.toml", "new-dpx100.toml"):
+        (tmp_path / kept).write_text("precious")
+    (tmp_path / "d.toml").mkdir()
+    before = sorted((p.name, p.read_bytes() if p.is_file() else b"") for p in tmp_path.iterdir())
+    assert main(["calibrate", str(log), "--params", params, "-o", str(tmp_path / name)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and all(w in err for w in words), err
+    after = sorted((p.name, p.read_bytes() if p.is_file() else b"") for p in tmp_path.iterdir())
+    assert after == before
+
+
+def test_calibrate_force_replaces_both_files(tmp_path, capsys):
+    log = short_log(tmp_path)
+    out, sibling = tmp_path / "new.toml", tmp_path / "new-dpx100.toml"
+    out.write_text("old pump")
+    sibling.write_text("old valve")
+    assert main(["calibrate", str(log), "--params", "swash.damping,meter_in.area_scale",
+                 "-o", str(out), "--max-replays", "1", "--force"]) == 0
+    assert f"wrote {out}" in capsys.readouterr().out
+    assert load_pump(out).source["swash.damping"] == pytest.approx(5.0)
+    load_dpx100(sibling)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "new-dpx100.toml", "new.toml", "short.csv"]  # no .part left
+
+
+@pytest.mark.parametrize("rpm", ["nan", "0", "-1500"])
+def test_engine_rpm_out_of_range_is_one_line(tmp_path, capsys, rpm):
+    """--engine-rpm nan was a TypeError traceback."""
+    noengine = tmp_path / "noengine.csv"
+    noengine.write_text("time_s,pilot_bucket_a_bar,p_pump_bar,swash_deg\n0,0,20,1\n"
+                        "0.01,1,21,2\n0.02,2,22,3\n")
+    assert main(["calibrate", str(noengine), "--params", "pump.leak_diameter",
+                 "--engine-rpm", rpm]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--engine-rpm" in err and "600 to 3000" in err

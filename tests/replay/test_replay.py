@@ -265,8 +265,8 @@ def test_log_stretched_by_a_wrong_time_stamp_names_the_row(tmp_path, capsys):
 def test_output_is_written_whole_or_not_at_all(tmp_path):
     """The replay's output helper: the old file stays on an error, the .part goes; a
     directory made at the output meanwhile is one line, not IsADirectoryError."""
-    from twin.commands.output_file import part_path, replacing
     from twin.errors import TwinInputError
+    from twin.io.output_file import part_path, replacing
 
     out = tmp_path / "run.mcap"
     out.write_bytes(b"old")

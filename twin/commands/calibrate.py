@@ -6,8 +6,10 @@ of the log (:mod:`twin.calibrate`) and reports each estimate with its standard d
 and after. With ``-o`` the fitted values are written as a new parameter set in the format
 of ``twin/data/mvp60.toml`` (valve parameters: ``dpx100.toml``, beside it as
 ``<stem>-dpx100.toml`` when pump parameters are fitted too), each fitted value with
-``source = "calibrated: <log>, <date>, ± <sigma>"``. The inputs are only read.
-Parameters: ``twin calibrate --list``.
+``source = "calibrated: <log>, <date>, ± <sigma>"``. The inputs are only read; an
+existing output is kept unless ``--force``, and the outputs are checked before the fit
+and written via temporary files renamed when complete. ``--max-replays`` bounds every
+replay the fit runs. Parameters: ``twin calibrate --list``.
 """
 
 from __future__ import annotations
@@ -36,7 +38,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--engine-rpm", type=float, metavar="RPM",
                         help="engine speed for a log without an engine_speed channel")
     parser.add_argument("--max-replays", type=int, default=80, metavar="N",
-                        help="bound on the replays of the least-squares search (default 80)")
+                        help="bound on the replays of the whole fit (default 80)")
+    parser.add_argument("--force", action="store_true",
+                        help="replace existing output files (-o and its -dpx100 sibling)")
 
 
 def execute(args: argparse.Namespace) -> int:
@@ -48,7 +52,7 @@ def execute(args: argparse.Namespace) -> int:
         return 0
     from twin import calibrate as cal
     from twin.io.field import read_field_log
-    from twin.replay import pump_and_valve
+    from twin.replay import check_engine_rpm, pump_and_valve
     from twin.scenario import load_scenario
 
     names = cal.parse_names(args.params or [])
@@ -56,18 +60,19 @@ def execute(args: argparse.Namespace) -> int:
         raise TwinInputError("no log given", field="FIELD", expected="a field or bench log")
     if args.max_replays < 1:
         raise TwinInputError(f"{args.max_replays}", field="--max-replays", expected=">= 1")
+    check_engine_rpm(args.engine_rpm)
     scenario = load_scenario(args.scenario) if args.scenario else None
     base = Path(args.scenario).parent if args.scenario else None
     pump, valve = pump_and_valve(scenario, base, args.pump, args.valve)
-    protect = [args.field] + [f for f in (pump.source.file, valve.params.file) if f]
-    if args.output and Path(args.output).resolve() in {Path(p).resolve() for p in protect}:
-        raise TwinInputError("would overwrite an input file", file=args.output,
-                             expected="another output path (-o)")
+    protect = [args.field, args.mapping, args.scenario, pump.source.file, valve.params.file]
+    if args.output:
+        cal.check_outputs(names, args.output, protect=protect, force=args.force)
     log = read_field_log(args.field, args.mapping)
     result = cal.calibrate(log, names, pump=pump, valve=valve, engine_rpm=args.engine_rpm,
                            max_replays=args.max_replays)
     if args.output:
-        cal.write_parameter_sets(result, pump, valve, args.output, protect=protect)
+        cal.write_parameter_sets(result, pump, valve, args.output, protect=protect,
+                                 force=args.force)
     if args.json:
         print(jsonout.dumps(result.to_json(), indent=1))
         return 0

@@ -16,8 +16,8 @@ import sys
 from pathlib import Path
 
 from twin.commands import jsonout
-from twin.commands.output_file import check_output, replacing
 from twin.errors import TwinInputError
+from twin.io.output_file import check_output, replacing
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
