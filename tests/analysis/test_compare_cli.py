@@ -121,6 +121,12 @@ def test_imported_mcap_as_measured(tmp_path, capsys):
     (["M", "M", "--fail-above", "p_pump"], ["--fail-above", "not understood"]),
     (["M", "M", "--offset", "soon"], ["--offset", "auto or a number"]),
     (["M", "M", "--channels", "x_arm"], ["no channel in common"]),
+    # a traceback each: 112 GiB asked for, TypeError while printing, OverflowError
+    (["M", "M", "--dt", "1e-9"], ["--dt", "4.9e+08 points", "at least 9.8e-08 s"]),
+    (["M", "M", "--dt", "inf"], ["--dt", "inf s", "finite"]),
+    (["M", "M", "--dt", "-0.01"], ["--dt", "> 0"]),
+    (["M", "M", "--max-lag", "inf"], ["--max-lag", "finite"]),
+    (["M", "M", "--max-lag", "0"], ["--max-lag", "> 0"]),
 ])
 def test_bad_inputs_one_line_exit_2(tmp_path, capsys, args, words):
     measured = write_field_csv(tmp_path / "m.csv", T[:50])
@@ -147,3 +153,30 @@ def test_channel_paired_with_another_run_field(tmp_path, capsys):
     assert data["channels"]["p_pump"]["rmse_bar"] == pytest.approx(math.sqrt(11250), rel=1e-6)
     assert main([*argv, "--channels", "p_pump=pump"]) == 2
     assert "CH=/topic/field" in capsys.readouterr().err
+
+
+def test_logs_that_do_not_overlap_are_named(tmp_path, capsys):
+    measured = write_field_csv(tmp_path / "m.csv", T[:100])
+    later = write_field_csv(tmp_path / "later.csv", T[:100] + 20.0)
+    assert main(["compare", str(measured), str(later), "--offset", "0"]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and "do not overlap" in lines[0]
+    assert f"{measured} t = 0 .. 0.99 s, {later} t = 20 .. 20.99 s" in lines[0]
+
+
+def test_truncated_run_log_with_recover(tmp_path, capsys):
+    """The truncated-log message pointed to --recover, which compare did not have."""
+    measured = write_field_csv(tmp_path / "m.csv", T)
+    run = write_run_log(tmp_path / "run.mcap")
+    cut = tmp_path / "cut.mcap"
+    data = run.read_bytes()
+    cut.write_bytes(data[: int(len(data) * 0.7)])
+    assert main(["compare", str(measured), str(cut), "--offset", "0"]) == 2
+    assert "--recover (twin view, twin compare)" in capsys.readouterr().err
+    assert main(["compare", str(measured), str(cut), "--offset", "0", "--json",
+                 "--recover"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert any("truncated: compared up to its last complete chunk" in n
+               for n in data["notes"])
+    assert data["channels"]["p_pump"]["nrmse_pct"] < 0.1
+    assert data["window_s"][1] < 9.0  # only the recovered part

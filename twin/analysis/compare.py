@@ -50,6 +50,9 @@ CYCLE_THRESHOLD_FRACTION = 0.25
 MAX_LAG_S = 2.0
 #: Channels whose activity defines the cycle, in order of preference.
 ACTIVITY_CHANNELS = ("p_ls", "p_pump")
+#: Most grid points a comparison resamples onto (a 1 h log at 1 kHz is 3.6 million): about
+#: 30 bytes per point and channel are held at once; --dt 1e-9 asked for 112 GiB.
+MAX_GRID_POINTS = 5_000_000
 NRMSE_NORMALISATION = "range (max - min) of the measured channel over the compared points"
 LAG_SIGN = "positive: the twin is late (twin(t) ~ measured(t - lag))"
 
@@ -403,15 +406,39 @@ class Comparison:
         }
 
 
+def _check_positive(value: float, flag: str) -> None:
+    if not (math.isfinite(value) and value > 0):
+        raise TwinInputError(f"{value:g} s", field=flag, expected="a finite number of "
+                                                                  "seconds > 0")
+
+
+def _check_grid_size(measured: Mapping[str, Trace], dt: float) -> None:
+    """At most :data:`MAX_GRID_POINTS` on the measured span (every grid lies inside it)."""
+    t0 = min(float(tr.t[0]) for tr in measured.values())
+    t1 = max(float(tr.t[-1]) for tr in measured.values())
+    points = (t1 - t0) / dt
+    if points > MAX_GRID_POINTS:
+        raise TwinInputError(
+            f"a {dt:g} s grid on the measured t = {t0:g} .. {t1:g} s has {points:.3g} points",
+            field="--dt", expected=f"at most {MAX_GRID_POINTS:g} points: a step of at least "
+                                   f"{(t1 - t0) / MAX_GRID_POINTS:.3g} s")
+
+
 def compare(measured: Mapping[str, Trace], twin: Mapping[str, Trace], *,
             channels: Iterable[str] | None = None, offset_s: float | None = None,
-            max_lag_s: float = MAX_LAG_S, dt_s: float | None = None) -> Comparison:
+            max_lag_s: float = MAX_LAG_S, dt_s: float | None = None,
+            labels: tuple[str, str] = ("measured", "twin")) -> Comparison:
     """Align, resample and compute figures for the channels both sides have.
 
     ``offset_s`` None: estimate it (module docstring, step 1); a number: use it.
-    Raises :class:`TwinInputError` when no channel is shared, units disagree, or the
-    two do not overlap in time.
+    ``labels`` name the two sides in errors (the CLI gives the file names).
+    Raises :class:`TwinInputError` when no channel is shared, units disagree, the two do
+    not overlap in time, ``max_lag_s`` or ``dt_s`` is not a finite positive number, or the
+    grid would have more than :data:`MAX_GRID_POINTS` points.
     """
+    _check_positive(max_lag_s, "--max-lag")
+    if dt_s is not None:
+        _check_positive(dt_s, "--dt")
     wanted = list(channels) if channels is not None else list(measured)
     skipped: dict[str, str] = {}
     names = []
@@ -435,6 +462,7 @@ def compare(measured: Mapping[str, Trace], twin: Mapping[str, Trace], *,
     sim = {n: twin[n] for n in names}
     if dt_s is None:  # 9 significant digits: 0.009999999999999787 (from np.diff) -> 0.01
         dt_s = float(f"{float(np.median(np.diff(meas[names[0]].t))):.9g}")
+    _check_grid_size(meas, dt_s)
     notes: list[str] = []
     estimated, window = offset_s is None, 0.0
     curves, max_lag_n = _lag_curves(meas, sim, dt_s, max_lag_s)
@@ -456,8 +484,12 @@ def compare(measured: Mapping[str, Trace], twin: Mapping[str, Trace], *,
     t0 = max(max(meas[n].t[0], sim[n].t[0]) for n in names)
     t1 = min(min(meas[n].t[-1], sim[n].t[-1]) for n in names)
     if not t1 > t0:
-        raise TwinInputError(f"the logs do not overlap in time (offset {offset_s:g} s)",
-                             expected="a run covering the measured time span")
+        spans = [(min(tr.t[0] for tr in side.values()), max(tr.t[-1] for tr in side.values()))
+                 for side in (meas, sim)]
+        raise TwinInputError(
+            f"the logs do not overlap in time: {labels[0]} t = {spans[0][0]:g} .. "
+            f"{spans[0][1]:g} s, {labels[1]} t = {spans[1][0]:g} .. {spans[1][1]:g} s "
+            f"(offset {offset_s:g} s applied)", expected="a run covering the measured time span")
     grid = _grid(t0, t1, dt_s)
     aligned, figures = {}, {}
     for name in names:

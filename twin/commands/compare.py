@@ -43,6 +43,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="bound of the offset search (s, default 2)")
     parser.add_argument("--dt", type=float, default=None, metavar="S",
                         help="grid step (s, default: the measured median interval)")
+    parser.add_argument("--recover", action="store_true",
+                        help="read a truncated RUN log (its writer was killed) up to its "
+                             "last complete chunk")
 
 
 def execute(args: argparse.Namespace) -> int:
@@ -52,12 +55,11 @@ def execute(args: argparse.Namespace) -> int:
     channels, overrides = _parse_channels(args.channels)
     offset = _parse_offset(args.offset)
     max_lag = MAX_LAG_S if args.max_lag is None else args.max_lag
-    if not max_lag > 0 or (args.dt is not None and not args.dt > 0):
-        raise TwinInputError("must be positive", field="--max-lag/--dt")
     measured, import_lines = _load_field(Path(args.measured), args.mapping)
-    twin = _load_run(Path(args.run), overrides)
+    twin, run_notes = _load_run(Path(args.run), overrides, args.recover)
     result = compare(measured, twin, channels=channels, offset_s=offset, max_lag_s=max_lag,
-                     dt_s=args.dt)
+                     dt_s=args.dt, labels=(args.measured, args.run))
+    result.notes.extend(run_notes)
     outcomes = [(g, *g.check(result)) for g in gates]
     report_path = None
     if args.report:
@@ -123,23 +125,27 @@ def _load_field(path: Path, mapping: str | None) -> tuple[dict[str, Any], list[s
     return traces_from_field(log), log.report.lines()
 
 
-def _load_run(path: Path, overrides: dict[str, str]) -> dict[str, Any]:
-    """A twin run log paired through the channel table, or another field log."""
+def _load_run(path: Path, overrides: dict[str, str],
+              recover: bool = False) -> tuple[dict[str, Any], list[str]]:
+    """A twin run log paired through the channel table, or another field log; and notes
+    (a recovered log). ``recover``: read a truncated run log up to its last chunk."""
     from twin.analysis.compare import traces_from_run
     from twin.io.field import FIELD_TOPIC_PREFIX
 
     if _is_mcap(path):
         from twin.io.reader import RunLog
 
-        log = RunLog.open(path)
+        log = RunLog.open(path, recover=recover)
         if not any(t.startswith(FIELD_TOPIC_PREFIX) for t in log.topics):
             traces = traces_from_run(log, overrides)
             if not traces:
                 raise TwinInputError("no channel of the run log pairs with a field channel",
                                      file=path, expected="topics of twin.io.topics, see "
                                                          "twin/data/field_channels.toml")
-            return traces
-    return _load_field(path, None)[0]
+            notes = [f"{path} is truncated: compared up to its last complete chunk "
+                     f"(t = {log.t_end_s:g} s, --recover)"] if log.recovered else []
+            return traces, notes
+    return _load_field(path, None)[0], []
 
 
 def _print_text(args: argparse.Namespace, result: Any, outcomes: list[Any],

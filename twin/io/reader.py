@@ -158,7 +158,8 @@ class RunLog:
             if not recover:
                 raise TwinInputError(
                     "truncated MCAP log, no footer (its writer was killed or crashed)",
-                    file=path, expected="a finished log, or --recover (twin view) / "
+                    file=path, expected="a finished log, or --recover (twin view, twin "
+                                        "compare) / "
                                         "recover=True (RunLog.open) to read it up to its "
                                         "last complete chunk")
             contents = _scan(path, wanted=set(), sink=None)
