@@ -124,7 +124,22 @@ def run_rig(name: str, params_file: str | None = None, **kwargs: Any) -> RigResu
         if not spec.accepts_params_file():
             raise TwinInputError("this rig takes no parameter file", field="--params")
         args["params_file"] = params_file
-    return spec.func(**args)
+    result = spec.func(**args)
+    _note_missing_figures(result)
+    return result
+
+
+def _is_missing(value: Any) -> bool:
+    return value is None or (isinstance(value, float) and not math.isfinite(value))
+
+
+def _note_missing_figures(result: RigResult) -> None:
+    """A figure a rig could not compute (None or NaN: null in --json) is named in a note,
+    unless the rig's own notes already say why."""
+    unexplained = [k for k, v in result.scalars.items()
+                   if _is_missing(v) and not any(k in note for note in result.notes)]
+    if unexplained:
+        result.notes.append(f"not computed in this run: {', '.join(unexplained)}")
 
 
 def _check_range(rig_name: str, flag: str, decl: ParamDecl, value: Any) -> None:
@@ -157,12 +172,28 @@ def configure_parser(parser: argparse.ArgumentParser) -> None:
                         help="rig flags (--FLAG VALUE ...), --params FILE, --json")
 
 
+#: words a boolean rig flag takes (any case); anything else is refused, not read as False
+TRUE_WORDS = ("1", "true", "yes", "on")
+FALSE_WORDS = ("0", "false", "no", "off")
+
+
+def parse_bool(text: str) -> bool:
+    """``--peak true`` -> True; a word that is neither true nor false is an error (argparse
+    turns the ArgumentTypeError into its one-line usage error)."""
+    word = text.strip().lower()
+    if word in TRUE_WORDS or word in FALSE_WORDS:
+        return word in TRUE_WORDS
+    raise argparse.ArgumentTypeError(
+        f"{text!r} is not a boolean (expected one of {', '.join(TRUE_WORDS + FALSE_WORDS)})")
+
+
 def _rig_parser(spec: RigSpec) -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog=f"twin bench {spec.name}", description=spec.help)
+    from twin.cli import OneLineArgumentParser
+
+    p = OneLineArgumentParser(prog=f"twin bench {spec.name}", description=spec.help)
     for flag, (typ, default, doc, *_) in spec.params.items():
         if typ is bool:
-            p.add_argument(_flag(flag), dest=_ident(flag), default=default,
-                           type=lambda s: s.lower() in ("1", "true", "yes", "on"),
+            p.add_argument(_flag(flag), dest=_ident(flag), default=default, type=parse_bool,
                            help=f"{doc} (default {default})")
         else:
             p.add_argument(_flag(flag), dest=_ident(flag), type=typ, default=default,
@@ -178,7 +209,8 @@ def _print_table(result: RigResult) -> None:
     print(f"rig {result.name}")
     width = max((len(k) for k in result.scalars), default=0)
     for key, value in result.scalars.items():
-        txt = f"{value:.6g}" if isinstance(value, float) and math.isfinite(value) else value
+        txt = "n/a" if _is_missing(value) else f"{value:.6g}" if isinstance(value, float) \
+            else value
         print(f"  {key:<{width}}  {txt}")
     for note in result.notes:
         print(f"  note: {note}")
