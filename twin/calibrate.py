@@ -58,7 +58,7 @@ from twin.errors import TwinInputError
 from twin.hydraulics.pump import PumpParams, load_pump
 from twin.hydraulics.valve import ValveParams, load_dpx100
 from twin.io.field import FieldLog
-from twin.io.output_file import check_output, replacing
+from twin.outputs import check_output, written_atomically
 from twin.replay import (
     REPLAY_PARAMETERS,
     HydraulicReplayModel,
@@ -513,7 +513,7 @@ def check_outputs(names: Sequence[str], out: str | Path, *,
     """Refuse, before a fit, files ``-o out`` would write that are not ``.toml``, are
     inputs (``protect``), directories, or exist without ``force``."""
     for target in output_targets(names, out).values():
-        check_output(target, suffix=".toml", inputs=protect, force=force)
+        check_output(target, field="-o", force=force, suffix=".toml", inputs=protect)
 
 
 def write_parameter_sets(result: CalibrationResult, pump: PumpParams, valve: ValveParams,
@@ -521,7 +521,7 @@ def write_parameter_sets(result: CalibrationResult, pump: PumpParams, valve: Val
                          force: bool = False, date: str | None = None) -> list[Path]:
     """Write the calibrated parameter sets (:func:`output_targets`); returns the files.
 
-    Each file is written beside its target as ``.<name>.part``, checked by loading it,
+    Each file is written beside its target as ``<name>.part``, checked by loading it,
     and renamed when all are; an error leaves every target as it was. ``protect``: paths
     that must not be overwritten (the inputs); an existing file is replaced only with
     ``force``."""
@@ -534,7 +534,7 @@ def write_parameter_sets(result: CalibrationResult, pump: PumpParams, valve: Val
     loaders = {"pump": load_pump, "valve": load_dpx100}
     with ExitStack() as renames:  # all files renamed at the end, or none
         for set_name, target in targets.items():
-            tmp = renames.enter_context(replacing(target))
+            tmp = renames.enter_context(written_atomically(target))
             try:
                 tmp.write_text(rewrite_parameters(texts[set_name], fitted, log_name, date,
                                                   set_name))

@@ -9,7 +9,7 @@ at its end because the output path was wrong.
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -20,20 +20,24 @@ PART_SUFFIX = ".part"
 
 
 def check_output(out: Path, *, field: str | None, force: bool, suffix: str | None = None,
-                 inputs: Mapping[str, Path | None] | None = None) -> None:
+                 inputs: Mapping[str, Path | str | None] | Iterable[Path | str | None] | None
+                 = None) -> None:
     """Refuse an output path that cannot or must not be written; ``field`` is the option
     that named it (None: a default path).
 
-    ``inputs``: what each input is called in the message (``"input log"``) -> its path;
-    an output onto an input is refused even with ``force``. ``suffix``: the extension the
+    ``inputs``: what each input is called in the message (``"input log"``) -> its path, or
+    just the paths (each then called "input file"); an output onto an input is refused even
+    with ``force``. ``suffix``: the extension the
     output must have (``".mcap"``), any when None."""
     if out.is_dir():
         raise TwinInputError("is a directory", file=out, field=field,
                              expected="a file name")
-    for name, path in (inputs or {}).items():
+    named = inputs.items() if isinstance(inputs, Mapping) else [(None, p) for p in inputs or ()]
+    for name, path in named:
         if path is not None and _same_file(out, Path(path)):
-            raise TwinInputError(f"is the {name}: writing there would overwrite the input",
-                                 file=out, field=field, expected="another file name")
+            what = f"is the {name}: writing there would overwrite the input" if name else \
+                "would overwrite an input file"
+            raise TwinInputError(what, file=out, field=field, expected="another file name")
     if suffix is not None and out.suffix.lower() != suffix:
         raise TwinInputError(f"must be a {suffix} file", file=out, field=field,
                              expected=f"a name ending in {suffix}")

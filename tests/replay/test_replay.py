@@ -204,7 +204,7 @@ def replay_exit(argv: list[str], capsys) -> tuple[int, str]:
     ("r.csv", ["r.csv", "-o", "ending in .mcap"]),
     ("keep.mcap", ["keep.mcap", "output exists", "--force"]),
     ("d.mcap", ["d.mcap", "is a directory"]),
-    ("short.csv", ["short.csv", "would overwrite an input"]),
+    ("short.csv", ["short.csv", "would overwrite the input"]),
     ("nodir/x.mcap", ["nodir", "folder does not exist"]),
 ])
 def test_replay_output_is_checked_before_the_run(tmp_path, capsys, name, words):
@@ -231,7 +231,7 @@ def test_default_output_is_not_replaced_without_force(tmp_path, capsys, monkeypa
     assert default.read_bytes() == b"an earlier replay"
     assert main(["replay", str(field), "--force"]) == 0
     assert RunLog.open(default).complete
-    assert not (tmp_path / ".short.replay.mcap.part").exists()
+    assert not (tmp_path / "short.replay.mcap.part").exists()
 
 
 @pytest.mark.parametrize("rpm", ["nan", "0", "-1500", "inf", "599", "3001"])
@@ -266,7 +266,8 @@ def test_output_is_written_whole_or_not_at_all(tmp_path):
     """The replay's output helper: the old file stays on an error, the .part goes; a
     directory made at the output meanwhile is one line, not IsADirectoryError."""
     from twin.errors import TwinInputError
-    from twin.io.output_file import part_path, replacing
+    from twin.outputs import part_path
+    from twin.outputs import written_atomically as replacing
 
     out = tmp_path / "run.mcap"
     out.write_bytes(b"old")

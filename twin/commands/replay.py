@@ -17,7 +17,7 @@ from pathlib import Path
 
 from twin.commands import jsonout
 from twin.errors import TwinInputError
-from twin.io.output_file import check_output, replacing
+from twin.outputs import check_output, written_atomically
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -55,8 +55,10 @@ def execute(args: argparse.Namespace) -> int:
 
     field = Path(args.field)
     out = Path(args.output) if args.output else default_output(field)
-    check_output(out, suffix=".mcap", force=args.force,
-                 inputs=(field, args.mapping, args.scenario, args.pump, args.valve))
+    check_output(out, field="-o", force=args.force, suffix=".mcap",
+                 inputs={"field log": field, "mapping file": args.mapping,
+                         "scenario": args.scenario, "pump file": args.pump,
+                         "valve file": args.valve})
     if not args.log_rate > 0:
         raise TwinInputError(f"{args.log_rate}", field="--log-rate", expected="> 0 Hz")
     rp.check_engine_rpm(args.engine_rpm)
@@ -69,7 +71,7 @@ def execute(args: argparse.Namespace) -> int:
     if args.mode == "full" and (args.pump or args.valve):
         raise TwinInputError("a full replay takes its parameter files from the scenario",
                              field="--pump/--valve", expected="[circuit] pump/valve in --scenario")
-    with replacing(out) as tmp:
+    with written_atomically(out) as tmp:
         if args.mode == "full":
             result = rp.replay(log, mode="full", scenario=scenario, scenario_file=args.scenario,
                                soil=args.soil, log_rate_hz=args.log_rate,
