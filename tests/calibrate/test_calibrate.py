@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import sample_logs
 
 from twin import calibrate as cal
 from twin.cli import main
@@ -209,11 +210,7 @@ def test_the_shipped_sample_log_is_what_the_generator_makes():
 
 def short_log(tmp_path: Path, rows: int = 300) -> Path:
     """The first ``rows`` samples of the sample log (1.5 s at 200 Hz)."""
-    lines = SAMPLE.read_text().splitlines()
-    header = [i for i, line in enumerate(lines) if not line.startswith("#")][0]
-    short = tmp_path / "short.csv"
-    short.write_text("\n".join(lines[: header + 1 + rows]) + "\n")
-    return short
+    return sample_logs.short_log(tmp_path, rows)
 
 
 class CountingModel(HydraulicReplayModel):

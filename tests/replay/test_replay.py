@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import sample_logs
 
 from twin import replay as rp
 from twin.analysis.compare import compare, traces_from_field, traces_from_run
@@ -188,11 +189,7 @@ def test_bad_logs_end_in_one_line_and_exit_2(tmp_path, capsys, content, where):
 
 def short_log(tmp_path: Path, rows: int = 100) -> Path:
     """The first ``rows`` samples of the sample log (0.5 s at 200 Hz)."""
-    lines = SAMPLE.read_text().splitlines()
-    header = [i for i, line in enumerate(lines) if not line.startswith("#")][0]
-    short = tmp_path / "short.csv"
-    short.write_text("\n".join(lines[: header + 1 + rows]) + "\n")
-    return short
+    return sample_logs.short_log(tmp_path, rows)
 
 
 def replay_exit(argv: list[str], capsys) -> tuple[int, str]:
