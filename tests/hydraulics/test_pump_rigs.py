@@ -206,10 +206,8 @@ def test_cli_bad_params_file(tmp_path):
 
 
 def test_twin_cli_exit_2(tmp_path, capsys):
-    """Through ``twin bench`` (twin.cli.main) once twin/commands/bench.py is wired."""
+    """Through ``twin bench`` (twin.cli.main): one line naming file and key, exit 2."""
     from twin import cli
-    if "bench" not in cli.available_commands():
-        pytest.skip("twin/commands/bench.py not present yet (lead wires the command)")
     bad = tmp_path / "bad.toml"
     bad.write_text(data_path("mvp60.toml").read_text().replace('unit = "cm3/r", ', ""))
     assert cli.main(["bench", "fc-steady", "--params", str(bad)]) == 2
