@@ -11,8 +11,8 @@ pump giving 84 l/min at 1000 r/min, so the pump saturates and the margin falls a
 sharing makes it (§3.3.3). When the bucket reaches its end of stroke with its spool open,
 its load rises to the cut-off and the LS with it: the pressure compensator then holds the
 pump at 250 bar and the FC's Δp collapses (7.0-7.5 s). The FC regulates the margin only while
-the pump can deliver what the open spools ask and the cut-off is closed: the margin test takes
-those samples; the saturated window is checked for flow sharing, the cut-off on its own.
+the open spools ask no more than the pump can deliver and the cut-off is closed: the margin
+test takes those samples; the saturated window is checked for flow sharing, the cut-off on its own.
 """
 
 import numpy as np
@@ -35,25 +35,25 @@ def spool_demand(run) -> np.ndarray:
     return np.sum(vp.cd_max * area, axis=1) * np.sqrt(2.0 * MARGIN_BAR * BAR / oil.rho)
 
 
-def pump_delivery(run) -> np.ndarray:
-    """Geometric flow (m³/s) of the pump at its present swash angle (eq. 2.7)."""
-    sw = run.model.circuit.supply.model.params.swash
-    return sw.displacement(run["swash"]) * run.model.engine_speed
+def pump_capacity(run) -> float:
+    """Geometric flow (m³/s) of the pump at full displacement (eq. 2.7) and the set speed."""
+    return run.model.circuit.supply.model.params.swash.d_max * run.model.engine_speed
 
 
 def test_margin_17_bar_while_functions_move_and_the_pump_regulates(table_7_10_run):
     """Issue #4: the FC's Δp at the 17 +- 3 bar margin while functions move. Taken where the
-    pump delivers what the open spools ask (within 2 %) and the cut-off is closed, the only
-    state in which the FC regulates the margin (module docstring). Measured: 4032 samples,
-    mean 18.3 bar, median 18.2 bar, 93.5 % within the band; outside it the 0.1 s after the
-    boom's valve steps at 1.5-2.5 s and 10 s. Of all moving samples below full displacement
-    (the former selection) 76.7 % are in the band: the rest are the pump stroking up behind a
-    100 % spool step (2.5-3 s) and the cut-off (7-7.5 s)."""
+    open spools ask no more than the pump can give (within 2 %) and the cut-off is closed, the
+    state in which the FC regulates the margin (module docstring). Measured: 4223 samples,
+    mean 18.9 bar, median 18.2 bar, 91.3 % within the band; outside it an ~18 Hz swing of
+    the pump's regulation (20-24 bar) during the boom's lowering ramp at 1.83-2.29 s, and the
+    destroke after the boom's valve closes at 10.0 s (up to 85 bar, then the same swing to
+    10.37 s). Of all moving samples below full displacement (the former selection) 76.7 % are
+    in the band; of the 1193 outside it 785 are the cut-off and 40 the saturated window."""
     run = table_7_10_run
     dp = (run["p_s"] - run["p_ls"]) / BAR
     cut_off = (run["x_pc"] > 0.1e-3) | (run["p_ls"] > 240 * BAR)
-    regulating = spool_demand(run) <= 1.02 * pump_delivery(run)
-    sel = moving(run) & regulating & ~cut_off
+    within_capacity = spool_demand(run) <= 1.02 * pump_capacity(run)
+    sel = moving(run) & within_capacity & ~cut_off
     assert sel.sum() > 3000  # more than 3 s of such motion in the 13 s cycle
     assert abs(np.mean(dp[sel]) - MARGIN_BAR) <= 3.0
     assert np.mean(np.abs(dp[sel] - MARGIN_BAR) <= 3.0) > 0.9
@@ -61,12 +61,12 @@ def test_margin_17_bar_while_functions_move_and_the_pump_regulates(table_7_10_ru
 
 def test_the_spools_ask_more_than_the_pump_gives_in_the_saturated_window(table_7_10_run):
     """Table 7.10's arm (100 -> 50 %) and bucket (100 %) from 2.5 s: the meter-in areas ask
-    more than the 84 l/min of the pump at 1000 r/min at the margin (measured: 104-121 l/min
+    more than the 84 l/min of the pump at 1000 r/min at the margin (measured: 107-121 l/min
     over 3-5.5 s as the arm closes toward 50 %, 127 l/min at the step)."""
     run = table_7_10_run
     t = run["t"]
     win = (t > 3.0) & (t < 5.5)
-    capacity = run.model.circuit.supply.model.params.swash.d_max * run.model.engine_speed
+    capacity = pump_capacity(run)
     assert capacity * 6e4 == pytest.approx(84.0)  # l/min: 84 cm³/r at 1000 r/min
     assert np.all(spool_demand(run)[win] > 1.2 * capacity)
 
