@@ -46,6 +46,8 @@ def check_output(out: Path, *, field: str | None, force: bool, suffix: str | Non
         raise TwinInputError("folder does not exist", file=folder, field=field)
     if not folder.is_dir():
         raise TwinInputError("is not a folder", file=folder, field=field)
+    if not os.access(folder, os.W_OK):  # found now, not after the work
+        raise TwinInputError("folder is not writable", file=folder, field=field)
     if out.exists() and not force:
         raise TwinInputError("output exists", file=out, field=field,
                              expected="a new file name, or --force")

@@ -232,3 +232,36 @@ def test_truncated_run_log_with_recover(tmp_path, capsys):
                for n in data["notes"])
     assert data["channels"]["p_pump"]["nrmse_pct"] < 0.1
     assert data["window_s"][1] < 9.0  # only the recovered part
+
+
+@pytest.mark.parametrize("extra, words", [
+    (["--report", "REPORT"], "a report is already here"),
+    (["--dt", "nan"], "--dt"),
+    (["--max-lag", "0"], "--max-lag"),
+])
+def test_cheap_checks_come_before_the_logs_are_read(tmp_path, capsys, monkeypatch, extra, words):
+    """A refused --report DIR, --dt or --max-lag is found before either log is read (review:
+    they came after loading and comparing both logs)."""
+    measured = write_field_csv(tmp_path / "m.csv", T[:300])
+    (tmp_path / "report").mkdir()
+    (tmp_path / "report" / "index.html").write_text("mine")
+
+    def must_not_load(*args, **kwargs):
+        raise AssertionError("a log was read before the options were checked")
+
+    monkeypatch.setattr("twin.commands.compare._load_field", must_not_load)
+    argv = [a.replace("REPORT", str(tmp_path / "report")) for a in extra]
+    line = _report_refused(["compare", str(measured), str(measured), *argv], capsys)
+    assert words in line
+
+
+def test_report_into_a_folder_that_is_not_writable(tmp_path, capsys, monkeypatch):
+    """A read-only folder is one line before the work (as root os.access is faked here)."""
+    measured = write_field_csv(tmp_path / "m.csv", T[:300])
+    real_access = os.access
+    monkeypatch.setattr("os.access", lambda path, mode: False if mode == os.W_OK
+                        else real_access(path, mode))
+    line = _report_refused(["compare", str(measured), str(measured), "--report",
+                            str(tmp_path / "rep")], capsys)
+    assert f"{tmp_path}: --report: folder is not writable" in line
+    assert not (tmp_path / "rep").exists()

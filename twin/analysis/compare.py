@@ -406,7 +406,8 @@ class Comparison:
         }
 
 
-def _check_positive(value: float, flag: str) -> None:
+def check_positive_seconds(value: float, flag: str) -> None:
+    """Refuse a time flag (``--dt``, ``--max-lag``) that is not a finite number > 0 (s)."""
     if not (math.isfinite(value) and value > 0):
         raise TwinInputError(f"{value:g} s", field=flag, expected="a finite number of "
                                                                   "seconds > 0")
@@ -436,9 +437,9 @@ def compare(measured: Mapping[str, Trace], twin: Mapping[str, Trace], *,
     not overlap in time, ``max_lag_s`` or ``dt_s`` is not a finite positive number, or the
     grid would have more than :data:`MAX_GRID_POINTS` points.
     """
-    _check_positive(max_lag_s, "--max-lag")
+    check_positive_seconds(max_lag_s, "--max-lag")
     if dt_s is not None:
-        _check_positive(dt_s, "--dt")
+        check_positive_seconds(dt_s, "--dt")
     wanted = list(channels) if channels is not None else list(measured)
     skipped: dict[str, str] = {}
     names = []

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import html
 import json
+import os
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -108,6 +109,8 @@ def check_report_dir(out: Path, files: Sequence[Path]) -> None:
     if not existing.is_dir():
         raise TwinInputError("is a file", file=existing, field="--report",
                              expected="a directory for the report")
+    if not os.access(existing, os.W_OK):
+        raise TwinInputError("folder is not writable", file=existing, field="--report")
     for path in files:
         if path.exists():
             raise TwinInputError("a report is already here", file=path, field="--report",

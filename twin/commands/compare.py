@@ -49,12 +49,19 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def execute(args: argparse.Namespace) -> int:
-    from twin.analysis.compare import MAX_LAG_S, Gate, compare
+    from twin.analysis.compare import MAX_LAG_S, Gate, check_positive_seconds, compare
+    from twin.analysis.report import INDEX, check_report_dir
 
     gates = [Gate.parse(g) for g in args.fail_above]
     channels, overrides = _parse_channels(args.channels)
     offset = _parse_offset(args.offset)
     max_lag = MAX_LAG_S if args.max_lag is None else args.max_lag
+    # cheap checks before the logs are read (the per-channel PNGs are checked again later)
+    check_positive_seconds(max_lag, "--max-lag")
+    if args.dt is not None:
+        check_positive_seconds(args.dt, "--dt")
+    if args.report:
+        check_report_dir(Path(args.report), [Path(args.report) / INDEX])
     measured, import_lines = _load_field(Path(args.measured), args.mapping)
     twin, run_notes = _load_run(Path(args.run), overrides, args.recover)
     result = compare(measured, twin, channels=channels, offset_s=offset, max_lag_s=max_lag,

@@ -1,0 +1,48 @@
+"""twin.outputs: output paths checked before the work, files written whole or not at all."""
+
+import os
+
+import pytest
+
+from twin.errors import TwinInputError
+from twin.outputs import check_output, part_path, written_atomically
+
+
+def test_named_and_unnamed_inputs_are_never_overwritten(tmp_path):
+    log = tmp_path / "log.csv"
+    log.write_text("x")
+    with pytest.raises(TwinInputError, match="is the field log: writing there would overwrite"):
+        check_output(log, field="-o", force=True, inputs={"field log": log})
+    with pytest.raises(TwinInputError, match="would overwrite an input file"):
+        check_output(log, field="-o", force=True, inputs=[None, log])
+    check_output(tmp_path / "new.csv", field="-o", force=False, inputs=[log])
+
+
+def test_a_folder_that_is_not_writable_is_refused(tmp_path, monkeypatch):
+    real_access = os.access
+    monkeypatch.setattr(os, "access", lambda path, mode: False if mode == os.W_OK
+                        else real_access(path, mode))
+    with pytest.raises(TwinInputError, match="folder is not writable"):
+        check_output(tmp_path / "out.mcap", field="-o", force=False, suffix=".mcap")
+
+
+def test_existing_output_needs_force_and_suffix_is_checked(tmp_path):
+    out = tmp_path / "out.mcap"
+    out.write_bytes(b"old")
+    with pytest.raises(TwinInputError, match="output exists"):
+        check_output(out, field="-o", force=False, suffix=".mcap")
+    check_output(out, field="-o", force=True, suffix=".mcap")
+    with pytest.raises(TwinInputError, match="must be a .toml file"):
+        check_output(out, field="-o", force=True, suffix=".toml")
+
+
+def test_written_atomically_keeps_the_old_file_on_failure(tmp_path):
+    out = tmp_path / "out.json"
+    out.write_text("old")
+    with pytest.raises(RuntimeError), written_atomically(out) as part:
+        part.write_text("half")
+        raise RuntimeError
+    assert out.read_text() == "old" and not part_path(out).exists()
+    with written_atomically(out) as part:
+        part.write_text("new")
+    assert out.read_text() == "new" and not part_path(out).exists()
