@@ -293,6 +293,28 @@ def test_calibrate_force_replaces_both_files(tmp_path, capsys):
         "new-dpx100.toml", "new.toml", "short.csv"]  # no .part left
 
 
+def test_a_fit_whose_file_cannot_be_written_is_still_shown(tmp_path, capsys, monkeypatch):
+    """The output appears while the fit runs (it was free when checked): one error line and
+    exit 2, the other file untouched, and the estimates printed anyway (review: they were
+    lost)."""
+    log = short_log(tmp_path)
+    out = tmp_path / "new.toml"
+    real = cal.calibrate
+
+    def fit_then_someone_writes_out(*args, **kwargs):
+        result = real(*args, **kwargs)
+        out.write_text("written meanwhile")
+        return result
+
+    monkeypatch.setattr(cal, "calibrate", fit_then_someone_writes_out)
+    assert main(["calibrate", str(log), "--params", "swash.damping", "-o", str(out),
+                 "--max-replays", "1"]) == 2
+    captured = capsys.readouterr()
+    assert "output exists" in captured.err and len(captured.err.strip().splitlines()) == 1
+    assert "swash.damping" in captured.out and "no file written" in captured.out
+    assert out.read_text() == "written meanwhile"
+
+
 @pytest.mark.parametrize("rpm", ["nan", "0", "-1500"])
 def test_engine_rpm_out_of_range_is_one_line(tmp_path, capsys, rpm):
     """--engine-rpm nan was a TypeError traceback."""

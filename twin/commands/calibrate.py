@@ -71,13 +71,21 @@ def execute(args: argparse.Namespace) -> int:
     result = cal.calibrate(log, names, pump=pump, valve=valve, engine_rpm=args.engine_rpm,
                            max_replays=args.max_replays)
     if args.output:
-        cal.write_parameter_sets(result, pump, valve, args.output, protect=protect,
-                                 force=args.force)
-    if args.json:
-        print(jsonout.dumps(result.to_json(), indent=1))
-        return 0
-    _print_text(result)
+        try:
+            cal.write_parameter_sets(result, pump, valve, args.output, protect=protect,
+                                     force=args.force)
+        except TwinInputError:
+            _report(result, args.json)  # a fit that took minutes is shown even so
+            raise
+    _report(result, args.json)
     return 0
+
+
+def _report(result, as_json: bool) -> None:  # noqa: ANN001
+    if as_json:
+        print(jsonout.dumps(result.to_json(), indent=1))
+    else:
+        _print_text(result)
 
 
 def _print_text(result) -> None:  # noqa: ANN001
