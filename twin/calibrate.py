@@ -521,10 +521,11 @@ def write_parameter_sets(result: CalibrationResult, pump: PumpParams, valve: Val
                          force: bool = False, date: str | None = None) -> list[Path]:
     """Write the calibrated parameter sets (:func:`output_targets`); returns the files.
 
-    Each file is written beside its target as ``<name>.part``, checked by loading it,
-    and renamed when all are; an error leaves every target as it was. ``protect``: paths
-    that must not be overwritten (the inputs); an existing file is replaced only with
-    ``force``."""
+    Each file is written beside its target as ``<name>.part`` and checked by loading it;
+    only when all are written and loaded are they renamed, so an error while writing leaves
+    every target as it was (a rename itself failing after the first one would not).
+    ``protect``: paths that must not be overwritten (the inputs); an existing file is
+    replaced only with ``force``."""
     date = date or _dt.date.today().isoformat()
     log_name = Path(result.source).name
     fitted = {n: (e.value, e.sigma) for n, e in result.estimates.items()}

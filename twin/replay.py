@@ -151,17 +151,24 @@ class _ScaledCurve:
 # the hydraulic replay model (pump + valve, ports on measured pressures)
 
 
-def replay_circuit_spec(functions: Sequence[str] = FUNCTIONS) -> ci.CircuitSpec:
+def replay_circuit_spec(functions: Sequence[str] = FUNCTIONS,
+                        ls_bleed_diameter: float | None = None) -> ci.CircuitSpec:
     """MVP 60 + one DPX 100 section per function, port A/B on sources ``<f>_ext``/``<f>_ret``.
 
-    The LS line drains through the machine's bleed (:data:`twin.cosim.MACHINE_LS_BLEED`), as
-    :func:`twin.cosim.machine_circuit` builds the machine, so the hydraulics are those of a
-    full run."""
+    The LS line drains through ``ls_bleed_diameter`` (m; None: the machine's bleed
+    :data:`twin.cosim.MACHINE_LS_BLEED`), as :func:`twin.cosim.machine_circuit` builds the
+    machine, so the hydraulics are those of a full run."""
     sections = tuple(ci.SectionSpec(f, ci.PortSpec("source", f"{f}_ext"),
                                     ci.PortSpec("source", f"{f}_ret")) for f in functions)
     from twin.cosim import MACHINE_LS_BLEED  # noqa: PLC0415
 
-    return ci.CircuitSpec("es850zt-replay", sections, (), "pump", MACHINE_LS_BLEED)
+    bleed = MACHINE_LS_BLEED if ls_bleed_diameter is None else ls_bleed_diameter
+    return ci.CircuitSpec("es850zt-replay", sections, (), "pump", bleed)
+
+
+def ls_bleed_of(scenario: Any) -> float | None:
+    """The LS drain (m) of a scenario's ``[circuit] ls_bleed_mm``; None without a scenario."""
+    return None if scenario is None else scenario.circuit.ls_bleed_mm * 1e-3
 
 
 @dataclass
@@ -192,7 +199,8 @@ class HydraulicReplayModel:
 
     def __init__(self, pump: PumpParams | None = None, valve: ValveParams | None = None,
                  oil: Oil | None = None, functions: Sequence[str] = FUNCTIONS,
-                 dt: float = REPLAY_DT, compile: bool | None = None) -> None:
+                 dt: float = REPLAY_DT, compile: bool | None = None,
+                 ls_bleed_diameter: float | None = None) -> None:
         self.pump = pump or load_pump()
         self.valve = valve or load_dpx100()
         self.oil = oil or load_oil()
@@ -200,7 +208,8 @@ class HydraulicReplayModel:
         self.dt = float(dt)
         self.param_names = tuple(REPLAY_PARAMETERS)
         self.nominal = nominal_values(self.pump, self.valve)
-        base = ci.Circuit(replay_circuit_spec(self.functions), valve=self.valve, oil=self.oil,
+        base = ci.Circuit(replay_circuit_spec(self.functions, ls_bleed_diameter),
+                          valve=self.valve, oil=self.oil,
                           supply=ci.PumpSupply(self.pump, self.oil), compile=False)
         self.circuit = base
         self.state_names = base.state_names
@@ -851,6 +860,6 @@ __all__ = [
     "REPLAY_PARAMETERS", "check_engine_rpm",
     "HydraulicReplayModel", "HydraulicRun", "PilotReplayOperator", "ReplayInputs",
     "ReplayParameter", "ReplayResult", "field_log_from_run", "hydraulic_result",
-    "inputs_from_field", "nominal_values", "pump_and_valve", "replay", "replay_circuit_spec",
-    "replay_full", "write_replay_log",
+    "inputs_from_field", "ls_bleed_of", "nominal_values", "pump_and_valve", "replay",
+    "replay_circuit_spec", "replay_full", "write_replay_log",
 ]

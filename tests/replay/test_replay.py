@@ -281,3 +281,39 @@ def test_output_is_written_whole_or_not_at_all(tmp_path):
         tmp.write_bytes(b"new")
         later.mkdir()
     assert not part_path(later).exists()
+
+
+def test_the_scenarios_ls_bleed_reaches_the_hydraulic_replay(tmp_path, monkeypatch):
+    """A scenario's [circuit] ls_bleed_mm is the LS drain of the hydraulic replay and the
+    calibration too, as of a full run (review: they kept the machine's 0.38 mm)."""
+    from twin import replay as rp
+    from twin.hydraulics.circuit import MACHINE_LS_DRAIN
+    from twin.scenario import load_scenario
+
+    scenario_file = SAMPLE.with_name(SAMPLE.stem + ".scenario.toml")
+    text = scenario_file.read_text()
+    if "[circuit]" in text:
+        text = text.replace("[circuit]", "[circuit]\nls_bleed_mm = 0.75", 1)
+    else:
+        text += "\n[circuit]\nls_bleed_mm = 0.75\n"
+    sc = tmp_path / "bleed.toml"
+    sc.write_text(text)
+    scenario = load_scenario(sc)
+    assert rp.ls_bleed_of(scenario) == pytest.approx(0.75e-3)
+    assert rp.ls_bleed_of(None) is None
+    assert rp.replay_circuit_spec(ls_bleed_diameter=0.75e-3).ls_bleed_diameter == 0.75e-3
+    assert rp.replay_circuit_spec().ls_bleed_diameter == MACHINE_LS_DRAIN
+    seen = []
+    real = rp.HydraulicReplayModel.__init__
+
+    def spy(self, *args, **kwargs):
+        seen.append(kwargs.get("ls_bleed_diameter"))
+        real(self, *args, **kwargs)
+
+    monkeypatch.setattr(rp.HydraulicReplayModel, "__init__", spy)
+    short = short_log(tmp_path, rows=40)
+    assert main(["replay", str(short), "-o", str(tmp_path / "r.mcap"), "--scenario",
+                 str(sc)]) == 0
+    assert main(["calibrate", str(short), "--params", "swash.damping", "--max-replays", "1",
+                 "--scenario", str(sc)]) == 0
+    assert seen == [pytest.approx(0.75e-3)] * 2

@@ -52,7 +52,7 @@ def execute(args: argparse.Namespace) -> int:
         return 0
     from twin import calibrate as cal
     from twin.io.field import read_field_log
-    from twin.replay import check_engine_rpm, pump_and_valve
+    from twin.replay import HydraulicReplayModel, check_engine_rpm, ls_bleed_of, pump_and_valve
     from twin.scenario import load_scenario
 
     names = cal.parse_names(args.params or [])
@@ -68,7 +68,8 @@ def execute(args: argparse.Namespace) -> int:
     if args.output:
         cal.check_outputs(names, args.output, protect=protect, force=args.force)
     log = read_field_log(args.field, args.mapping)
-    result = cal.calibrate(log, names, pump=pump, valve=valve, engine_rpm=args.engine_rpm,
+    model = HydraulicReplayModel(pump, valve, ls_bleed_diameter=ls_bleed_of(scenario))
+    result = cal.calibrate(log, names, model=model, engine_rpm=args.engine_rpm,
                            max_replays=args.max_replays)
     if args.output:
         try:

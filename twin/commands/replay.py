@@ -77,7 +77,9 @@ def execute(args: argparse.Namespace) -> int:
                                soil=args.soil, log_rate_hz=args.log_rate,
                                engine_rpm=args.engine_rpm, out=tmp, field_path=field)
         else:
-            result = rp.replay(log, pump=pump, valve=valve, log_rate_hz=args.log_rate,
+            model = rp.HydraulicReplayModel(pump, valve,
+                                            ls_bleed_diameter=rp.ls_bleed_of(scenario))
+            result = rp.replay(log, model=model, log_rate_hz=args.log_rate,
                                engine_rpm=args.engine_rpm)
             rp.write_replay_log(result, tmp, field_path=field, pump=pump, valve=valve)
     from twin.io.reader import RunLog
