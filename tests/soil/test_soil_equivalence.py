@@ -126,3 +126,35 @@ def test_closed_form_at_the_edges_of_the_soil_domain(phi_deg, delta_deg):
                     liquid = phi == delta == c == ca == 0.0 and slope == 0.0
                     if not liquid:
                         assert new.beta == pytest.approx(old.beta, abs=1e-6)
+
+
+def _adhesion_and_p(case, tip: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Adhesion force C_a and P (N) at every step in the soil of a fresh contact."""
+    soil, terrain0, (bucket, params) = case
+    contact = SoilContact(soil, Terrain(terrain0.x0, terrain0.dx, terrain0.heights), bucket,
+                          params)
+    ca, p = [], []
+    for x, z, vx, vz, lip in tip.tolist():
+        tf = contact.step(x, z, vx, vz, lip)
+        if tf.wedge is not None and tf.geometry.depth > 0.0:
+            ca.append(tf.wedge.adhesion_force)
+            p.append(tf.wedge.force)
+    return np.array(ca), np.array(p)
+
+
+def test_the_bucket_blade_bounds_the_adhesion_over_the_clay_dig_cycle():
+    """The figures of the README: over the recorded clay cycle the largest adhesion force is
+    15.4 kN on McKyes' unbounded face and c_a w L = 4.2 kN on the bucket's 0.4 m blade; the
+    steps with P < 0 (the blade pulling the wedge) fall from 4.7 % to 0.8 %."""
+    data = np.load(Path(__file__).parent / "data" / "dig-clay-1500rpm.npz")
+    case = soil_case("dig-clay-1500rpm.toml")
+    soil, terrain, (bucket, params) = case
+    assert bucket.blade_length == pytest.approx(0.40)
+    tip = data["tip"].astype(float)
+    unbounded = (soil, terrain, (dataclasses.replace(bucket, blade_length=math.inf), params))
+    ca_inf, p_inf = _adhesion_and_p(unbounded, tip)
+    ca_blade, p_blade = _adhesion_and_p(case, tip)
+    assert np.max(ca_inf) == pytest.approx(15.4e3, rel=0.01)
+    assert np.max(ca_blade) == pytest.approx(soil.adhesion * bucket.width * 0.40, rel=1e-12)
+    assert np.mean(p_inf < 0.0) == pytest.approx(0.047, abs=0.002)
+    assert np.mean(p_blade < 0.0) == pytest.approx(0.008, abs=0.002)

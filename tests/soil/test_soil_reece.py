@@ -334,7 +334,7 @@ def test_finite_blade_hand_calculation():
     assert res.adhesion_force == pytest.approx(4200.0, rel=1e-12)
     unbounded = wedge_force(clay, W, d, rho)
     assert unbounded.adhesion_force == pytest.approx(24094.0, rel=1e-4)
-    # brute force over beta (0.01 deg grid, refined) of the independent balance
+    # brute force over beta (0.01 deg grid) of the independent balance
     grid = [math.radians(0.01 * k) for k in range(100, 8900)]
     p_min = min(p_equilibrium_blade(clay, b, rho, d, BLADE) for b in grid)
     assert res.force == pytest.approx(p_min, rel=1e-6)
@@ -373,3 +373,9 @@ def test_finite_blade_force_rises_with_depth_at_every_rake():
         h = [wedge_force(clay, W, d, math.radians(rho_deg), blade_length=BLADE).horizontal
              for d in (0.02, 0.05, 0.1, 0.2, 0.3, 0.5)]
         assert all(y > x for x, y in zip(h, h[1:], strict=False)), rho_deg
+    # at the 5 deg clamp McKyes' unbounded blade pulls the soil with its adhesion (P < 0 at
+    # every depth); the 0.4 m blade pushes it from 0.1 m down
+    rake = math.radians(5.0)
+    for d in (0.1, 0.2, 0.3, 0.5):
+        assert wedge_force(clay, W, d, rake).force < 0.0
+        assert wedge_force(clay, W, d, rake, blade_length=BLADE).force > 0.0

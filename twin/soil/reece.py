@@ -28,8 +28,9 @@ published forms:
   admissible interval. P / (w d) is a ratio of a quadratic to a linear polynomial in
   u = cot beta, so the minimum is in closed form (one square root, :class:`WedgeSolver`).
   Until revision 53fcee2 it was searched numerically (9 trial wedges, then Brent's method to
-  1e-8 rad); the forces of the two agree to 1.5e-15 of the largest force over the recorded
-  dig cycles and to 3e-13 relative at worst over 20 000 random wedges (tests/soil).
+  1e-8 rad); with McKyes' unbounded blade (below) the forces of the two agree to 1.5e-15 of
+  the largest force over the recorded dig cycles and to 3e-13 relative at worst over 20 000
+  random wedges (tests/soil).
   Eq. 4.5 ("the critical value of the cutting angle", formula not printed) is read as the
   classical Rankine failure angle beta = 45 deg - phi/2, which the minimum is for a smooth
   vertical blade in cohesionless soil.
@@ -41,6 +42,13 @@ published forms:
       V = P cos(rho + delta) - C_a sin rho       (along the outward surface normal)
 
   H and V are the forces of the blade ON the soil; the soil pushes the bucket with -H, -V.
+* a finite blade (this project's addition): McKyes' blade is as long as the wedge's face,
+  d / sin rho, which grows without bound as the blade lies flat. A bucket's blade is L long
+  (``BucketGeometry.blade_length``), so the adhesion acts over min(d / sin rho, L):
+  ``C_a = c_a w min(d / sin rho, L)``, entered in eqs. 4.1-4.7 and in the minimisation as
+  the equivalent c_a' = c_a min(1, L sin rho / d) (:meth:`WedgeSolver.effective_adhesion`).
+  Only the adhesion is bounded: the wedge, and with it the normal force P and its friction,
+  keeps McKyes' geometry (at 0.5 m and 5 deg a 5.7 m face), which the rake clamp limits.
 
 Everything here is a pure function of floats (no arrays per call; :class:`WedgeSolver` only
 holds a soil's constants), cheap enough to run at every 1 ms step of the co-simulation.
@@ -174,7 +182,8 @@ class WedgeSolver:
         C = K cot rho cos(phi + alpha) + c cos phi + c_a (cos phi + cot rho sin phi)
         D = sin(rho + delta + phi),  E = cos(rho + delta + phi)
 
-    with K = gamma d / 2 + q (the two terms sharing N_q; the weight term
+    with c_a the blade's adhesion of :meth:`effective_adhesion` and K = gamma d / 2 + q (the
+    two terms sharing N_q; the weight term
     K (cot rho + u)(sin(phi + alpha) u + cos(phi + alpha)) carries the slope factor S, the
     cohesion term is c cos phi (1 + u^2) = c cos phi / sin^2 beta as in the sine form of the
     force balance). With y = D u + E (> 0: sin(rho + delta + beta + phi) / sin beta),
