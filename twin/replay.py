@@ -58,7 +58,7 @@ from twin.hydraulics.pump import PumpParams, load_pump
 from twin.hydraulics.valve import ValveParams, load_dpx100
 from twin.io import topics as tp
 from twin.io.field import FieldLog
-from twin.scenario import FUNCTIONS
+from twin.scenario import ENGINE_RPM_RANGE, FUNCTIONS, MAX_DURATION_S
 
 #: Port pressure (Pa) given to a working port whose pressure the field log does not carry.
 #: Assumed: a light constant load (a few bar of return back pressure plus a light tool).
@@ -73,9 +73,7 @@ GAP_SETTLE_S = 0.5
 REPLAY_DT = 1e-3
 #: Longest log a replay runs (s of log time), as a scenario's run.duration_s: one time
 #: stamp out of place (1e300 s) asked for more steps than memory holds.
-MAX_REPLAY_S = 3600.0
-#: Engine speeds a replay accepts for --engine-rpm (r/min), as a scenario's engine.speed_rpm.
-ENGINE_RPM_RANGE = (600.0, 3000.0)
+MAX_REPLAY_S = MAX_DURATION_S
 MODES = ("hydraulics", "full")
 
 

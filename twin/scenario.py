@@ -28,6 +28,8 @@ FUNCTIONS = ("boom", "arm", "bucket")
 
 #: longest run (s) a scenario or ``twin run --duration-s`` may ask for
 MAX_DURATION_S = 3600.0
+#: engine speed set-points (r/min) a scenario, a replay or a calibration accepts
+ENGINE_RPM_RANGE = (600.0, 3000.0)
 #: shortest macro step (ms): the hydraulics are integrated implicitly, so a step below
 #: ~0.1 ms buys no accuracy, and at 0.01 ms a run is already ~100x slower than at the default
 #: 1 ms (about 10x slower than real time); below it a run in effect never ends
@@ -78,7 +80,7 @@ class CircuitSpec(_Strict):
 class EngineSpec(_Strict):
     """Prime mover: speed set-point of the governor (thesis ran 1000–2350 r/min)."""
 
-    speed_rpm: Annotated[float, Field(ge=600, le=3000)]
+    speed_rpm: Annotated[float, Field(ge=ENGINE_RPM_RANGE[0], le=ENGINE_RPM_RANGE[1])]
     #: "ideal": the shaft turns at speed_rpm whatever the load (the thesis's AMESim set-up);
     #: "diesel": droop governor with a torque/power limit (twin.prime_mover).
     model: Literal["ideal", "diesel"] = "diesel"

@@ -26,7 +26,7 @@ from twin.io.field import read_field_log
 from twin.replay import REPLAY_PARAMETERS, HydraulicReplayModel
 from twin.resources import data_path
 
-SAMPLE = data_path("sample/SYNTHETIC_es850_bucket_1500rpm.csv")
+SAMPLE = sample_logs.SAMPLE
 TOOLS = Path(__file__).resolve().parents[2] / "tools"
 
 #: The hidden perturbation of the sample log (SI; bundled values: 0.7 mm, 1, 5 N m s/rad).
@@ -198,11 +198,11 @@ def test_the_shipped_sample_log_is_what_the_generator_makes():
     differing = 0
     for i, (rn, ro) in enumerate(zip(rows_new, rows_old, strict=True)):
         assert len(rn) == len(ro), f"row {i}"
+        assert rn[0] == ro[0], f"row {i}: time {rn[0]} vs {ro[0]}"  # same samples, same gap
         for a, b in zip(rn, ro, strict=True):
             if a == b:
                 continue
             differing += 1
-            assert b != "" and a != "", f"row {i}: {a!r} vs {b!r} (a gap moved)"
             assert abs(float(a) - float(b)) <= 1.0001 * _last_digit(b), f"row {i}: {a} vs {b}"
     cells = sum(len(r) for r in rows_old)
     assert differing <= 0.005 * cells, f"{differing} of {cells} cells differ"

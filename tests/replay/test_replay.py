@@ -19,7 +19,7 @@ from twin.io.field import read_field_log
 from twin.io.reader import RunLog
 from twin.resources import data_path
 
-SAMPLE = data_path("sample/SYNTHETIC_es850_bucket_1500rpm.csv")
+SAMPLE = sample_logs.SAMPLE
 SCENARIO = data_path("sample/SYNTHETIC_es850_bucket_1500rpm.scenario.toml")
 TOOLS = Path(__file__).resolve().parents[2] / "tools"
 

@@ -14,7 +14,6 @@ unless ``--force``, and it appears only when complete.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from pathlib import Path
 
@@ -119,7 +118,7 @@ def _demo_fall(machine, args: argparse.Namespace) -> int:
     result = passive_fall(machine, duration=args.duration, dt=args.dt)
     with written_atomically(args.demo_fall) as part:
         try:
-            part.write_text(json.dumps(result.to_json()))
+            part.write_text(jsonout.dumps(result.to_json()))
         except OSError as exc:
             raise TwinInputError(f"cannot write ({exc.strerror})", file=args.demo_fall) from None
     s = result.scalars

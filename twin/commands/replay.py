@@ -62,15 +62,15 @@ def execute(args: argparse.Namespace) -> int:
     if not args.log_rate > 0:
         raise TwinInputError(f"{args.log_rate}", field="--log-rate", expected="> 0 Hz")
     rp.check_engine_rpm(args.engine_rpm)
+    if args.mode == "full" and (args.pump or args.valve):
+        raise TwinInputError("a full replay takes its parameter files from the scenario",
+                             field="--pump/--valve", expected="[circuit] pump/valve in --scenario")
     if args.mode == "hydraulics" and args.soil is not None:
         print("twin replay: note: --soil is used by --mode full only", file=sys.stderr)
     scenario = load_scenario(args.scenario) if args.scenario else None
     base = Path(args.scenario).parent if args.scenario else None
     pump, valve = rp.pump_and_valve(scenario, base, args.pump, args.valve)
     log = read_field_log(field, args.mapping)
-    if args.mode == "full" and (args.pump or args.valve):
-        raise TwinInputError("a full replay takes its parameter files from the scenario",
-                             field="--pump/--valve", expected="[circuit] pump/valve in --scenario")
     with written_atomically(out) as tmp:
         if args.mode == "full":
             result = rp.replay(log, mode="full", scenario=scenario, scenario_file=args.scenario,

@@ -62,10 +62,10 @@ def execute(args: argparse.Namespace) -> int:
         raise TwinInputError(f"{args.rate_3d:g} is not a positive rate", field="--rate-3d",
                              expected="frames per second > 0")
     spawn = args.spawn or (args.rrd is None and has_display())
-    log = RunLog.open(args.log, recover=args.recover)
     out = output_path(args, spawn)
     check_output(out, field="--rrd" if args.rrd is not None else None, force=args.force,
                  suffix=".rrd", inputs={"input log": args.log, "--field log": args.field})
+    log = RunLog.open(args.log, recover=args.recover)  # after the cheap checks: it may scan
     field = load_field(args.field) if args.field is not None else None
     start = time.perf_counter()
     try:
