@@ -552,7 +552,7 @@ def step(model: TwinModel, s: TwinState) -> TwinState:
     if model.engine is not None:
         strokes = strokes * pm.anti_stall_factor(s.omega.omega_rad_s, model.engine_speed,
                                                  model.engine)
-    if not np.isfinite(strokes).all():  # the circuit would clip a NaN pilot and run on
+    if not math.isfinite(strokes @ strokes):  # the circuit would clip a NaN pilot and run on
         raise SimulationDiverged(f"operator command not finite at t = {s.t:.3f} s")
     u = s.u
     u[model.u_pilot] = pilot_pressures(strokes, model.valve)
@@ -589,7 +589,15 @@ def step(model: TwinModel, s: TwinState) -> TwinState:
 def _check_diverged(model: TwinModel, t: float, x: np.ndarray, y: np.ndarray, mech: MechState,
                     omega: float) -> None:
     """SimulationDiverged if a state or output of the step is not finite or a pressure is
-    beyond the limit (a NaN output, e.g. a loss, would otherwise end as a 'complete' run)."""
+    beyond the limit (a NaN output, e.g. a loss, would otherwise end as a 'complete' run).
+
+    One dot product per array carries any NaN or inf into one number (four calls instead of
+    eight ``isfinite(...).all()``: this runs at every 1 ms step); only a failure looks for
+    which part it was."""
+    total = x @ x + y @ y + mech.q @ mech.q + mech.v @ mech.v + omega
+    if math.isfinite(total) and np.max(np.abs(x[model.pressure_idx])) \
+            <= model.settings.max_pressure:
+        return
     if not np.isfinite(x).all() or np.max(np.abs(x[model.pressure_idx])) \
             > model.settings.max_pressure:
         raise SimulationDiverged(f"hydraulic state not finite or above "
@@ -600,6 +608,8 @@ def _check_diverged(model: TwinModel, t: float, x: np.ndarray, y: np.ndarray, me
         raise SimulationDiverged(f"mechanics not finite at t = {t:.3f} s")
     if not math.isfinite(omega):
         raise SimulationDiverged(f"engine speed not finite at t = {t:.3f} s")
+    # finite but so large that the squares overflowed: the state has run away
+    raise SimulationDiverged(f"state beyond any physical range at t = {t:.3f} s")
 
 
 def _soil_force(model: TwinModel, s: TwinState) -> tuple[np.ndarray | None, float]:
