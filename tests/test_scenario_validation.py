@@ -129,3 +129,21 @@ def test_ls_bleed_defaults_to_the_machine_drain():
     assert sc.circuit.ls_bleed_mm * 1e-3 == pytest.approx(MACHINE_LS_BLEED, rel=1e-12)
     assert _parsed(TABLE, _set("circuit", "ls_bleed_mm", 0.75)).circuit.ls_bleed_mm == 0.75
 
+
+
+def test_soil_width_and_surcharge_of_the_scenario_reach_the_contact():
+    """[soil] bucket_width_m and surcharge_kpa were validated but never used (re-audit N4)."""
+    import tomllib
+
+    from twin.cosim import TwinModel
+    from twin.resources import bundled_path
+    from twin.scenario import parse_scenario
+
+    path = bundled_path("scenarios", "dig-clay-1500rpm.toml")
+    doc = tomllib.loads(path.read_text())
+    doc["soil"]["bucket_width_m"] = 1.2
+    doc["soil"]["surcharge_kpa"] = 15
+    model = TwinModel.from_scenario(parse_scenario(doc, str(path)), str(path))
+    bucket, params = model.contact_setup
+    assert bucket.width == 1.2 and params.surface_surcharge == 15e3
+    assert bucket.blade_length == 0.40  # the rest of the bucket from soil_contact.toml

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import bisect
 import copy
+import dataclasses
 import math
 import time
 import warnings
@@ -430,7 +431,11 @@ def make_soil(sc: Scenario, file: str | None) -> tuple[Any, Any, Any]:
     except TwinInputError as exc:  # Terrain knows neither the scenario nor its field
         raise TwinInputError(exc.problem, file=file, field=field_name,
                              expected=exc.expected) from None
-    return soils[sc.soil.type], terrain, load_contact_setup()
+    bucket, params = load_contact_setup()
+    # the scenario's bucket width and surface surcharge (the rest of the bucket: data file)
+    bucket = dataclasses.replace(bucket, width=sc.soil.bucket_width_m)
+    params = dataclasses.replace(params, surface_surcharge=sc.soil.surcharge_kpa * 1e3)
+    return soils[sc.soil.type], terrain, (bucket, params)
 
 
 # ============================================================================================

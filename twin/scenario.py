@@ -108,8 +108,11 @@ class TerrainSpec(_Strict):
 
 class SoilSpec(_Strict):
     type: str = "none"
+    #: cutting width of the bucket (m); the rest of the bucket is in soil_contact.toml
     bucket_width_m: Annotated[float, Field(gt=0, le=3)] = 0.75
-    surcharge_kpa: Annotated[float, Field(ge=0)] = 0.0
+    #: uniform surcharge on the soil surface (kPa), on top of the heap ahead of the bucket;
+    #: 100 kPa is ~5 m of soil
+    surcharge_kpa: Annotated[float, Field(ge=0, le=100)] = 0.0
 
 
 class ValveTable(_Strict):

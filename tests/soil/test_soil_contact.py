@@ -312,3 +312,18 @@ def test_displacement_law_mobilises_over_its_length_and_holds_when_still():
     # tanh(1 um/s / 5 mm/s) ~ 0 (the sign of vx still tells which side is ahead)
     held = contact.step(x, z, -1e-6, 0.0, LIP_60)
     assert held.fx == pytest.approx(f.fx, rel=0.05)
+
+
+def test_surface_surcharge_adds_to_the_wedge():
+    """ContactParams.surface_surcharge (scenario [soil] surcharge_kpa) loads the wedge as
+    eq. 4.1's q: the drag force equals wedge_force with that surcharge."""
+    import dataclasses
+
+    soil = load_soil("loam")
+    params = dataclasses.replace(PARAMS, surface_surcharge=20e3)
+    f = drag(SoilContact(soil, Terrain.flat(-1.0, 4.0), BUCKET, params), 3.0, 2.5, -0.3)[-1]
+    loaded = wedge_force(soil, BUCKET.width, 0.3, LIP_60, surcharge=20e3,
+                         blade_length=BUCKET.blade_length)
+    plain = wedge_force(soil, BUCKET.width, 0.3, LIP_60, blade_length=BUCKET.blade_length)
+    assert f.fx == pytest.approx(loaded.horizontal, rel=1e-9)
+    assert loaded.horizontal > plain.horizontal * 1.1

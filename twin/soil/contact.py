@@ -63,6 +63,9 @@ class ContactParams:
     heap_angle: float
     #: displacement over which the soil force is mobilised (m); None: velocity law (tanh)
     mobilisation_length: float | None = None
+    #: uniform surcharge on the soil surface (Pa: a stockpile, a compacted layer), added to
+    #: that of the heap the bucket pushes ahead (scenario ``[soil] surcharge_kpa``)
+    surface_surcharge: float = 0.0
 
 
 def load_contact_setup(path: str | Path | None = None) -> tuple[BucketGeometry, ContactParams]:
@@ -243,15 +246,19 @@ class SoilContact:
         """
         geom = tip_geometry(self.terrain, x, z, vx, vz, lip_angle)
         return tip_force(self.soil, self.bucket, self.params, geom,
-                         self.fill.heap_surcharge(self.params.heap_angle),
+                         self._surcharge(),
                          self._mobilisation(x, z, geom))
+
+    def _surcharge(self) -> float:
+        """Surcharge (Pa) on the surface above the wedge: the heap ahead plus the surface's."""
+        return self.fill.heap_surcharge(self.params.heap_angle) + self.params.surface_surcharge
 
     def step(self, x: float, z: float, vx: float, vz: float, lip_angle: float) -> TipForce:
         """Advance the contact to the tip state (x, z) (m), (vx, vz) (m/s), lip angle (rad)."""
         geom = tip_geometry(self.terrain, x, z, vx, vz, lip_angle)
         mob = self._mobilisation(x, z, geom)  # what force() computes; needed below too
         force = tip_force(self.soil, self.bucket, self.params, geom,
-                          self.fill.heap_surcharge(self.params.heap_angle), mob)
+                          self._surcharge(), mob)
         in_soil = geom.depth > 0.0
         if in_soil and self._last is not None:
             cs, sn = math.cos(geom.surface_angle), math.sin(geom.surface_angle)
