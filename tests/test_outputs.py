@@ -46,3 +46,20 @@ def test_written_atomically_keeps_the_old_file_on_failure(tmp_path):
     with written_atomically(out) as part:
         part.write_text("new")
     assert out.read_text() == "new" and not part_path(out).exists()
+
+
+def test_a_directory_at_the_temporary_name_is_refused_and_kept(tmp_path):
+    """OUT.part a directory: five commands crashed (IsADirectoryError, re-raised from the
+    clean-up); now one line before the work, and the directory is left alone."""
+    out = tmp_path / "out.mcap"
+    part_path(out).mkdir()
+    with pytest.raises(TwinInputError, match="temporary file"):
+        check_output(out, field="-o", force=False, suffix=".mcap")
+    with pytest.raises(IsADirectoryError), written_atomically(out) as part:
+        part.write_bytes(b"x")  # the writer's own error, not one from the clean-up
+    assert part_path(out).is_dir() and not out.exists()
+
+
+def test_a_name_that_is_only_the_extension_is_refused_clearly(tmp_path):
+    with pytest.raises(TwinInputError, match="has no name before its extension"):
+        check_output(tmp_path / ".mcap", field="-o", force=False, suffix=".mcap")

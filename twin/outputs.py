@@ -38,6 +38,9 @@ def check_output(out: Path, *, field: str | None, force: bool, suffix: str | Non
             what = f"is the {name}: writing there would overwrite the input" if name else \
                 "would overwrite an input file"
             raise TwinInputError(what, file=out, field=field, expected="another file name")
+    if suffix is not None and out.name.lower() == suffix:  # Path(".mcap").suffix is ""
+        raise TwinInputError("has no name before its extension", file=out, field=field,
+                             expected=f"a name such as run{suffix}")
     if suffix is not None and out.suffix.lower() != suffix:
         raise TwinInputError(f"must be a {suffix} file", file=out, field=field,
                              expected=f"a name ending in {suffix}")
@@ -51,6 +54,9 @@ def check_output(out: Path, *, field: str | None, force: bool, suffix: str | Non
     if out.exists() and not force:
         raise TwinInputError("output exists", file=out, field=field,
                              expected="a new file name, or --force")
+    if part_path(out).is_dir():
+        raise TwinInputError("is a directory where the output's temporary file goes",
+                             file=part_path(out), field=field, expected="no such directory")
 
 
 def _same_file(a: Path, b: Path) -> bool:
@@ -74,4 +80,5 @@ def written_atomically(out: Path) -> Iterator[Path]:
         except OSError as exc:  # e.g. ``out`` became a directory while we worked
             raise TwinInputError(f"cannot write ({exc.strerror})", file=out) from None
     finally:
-        part.unlink(missing_ok=True)
+        if not part.is_dir():  # never remove what the user made there
+            part.unlink(missing_ok=True)

@@ -182,6 +182,28 @@ def test_output_onto_a_folder_is_refused_before_the_run(tmp_path, monkeypatch, c
     assert not (tmp_path / "d.mcap.part").exists()
 
 
+@pytest.mark.parametrize("name", ["k.failed.mcap", "k.interrupted.mcap"])
+def test_a_directory_where_an_unfinished_log_goes_is_refused_before_the_run(
+        tmp_path, monkeypatch, capsys, name):
+    """RUN.failed.mcap a directory: the failed log stayed at RUN.mcap.part, where the next
+    run wrote over it (re-audit N9)."""
+    _no_model_build(monkeypatch)
+    (tmp_path / name).mkdir()
+    assert main(["run", str(TABLE), "-o", str(tmp_path / "k.mcap")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"{tmp_path / name}: -o: is a directory" in err
+
+
+def test_the_log_may_not_overwrite_the_scenario(tmp_path, monkeypatch, capsys):
+    """twin run scen.mcap -o scen.mcap turned the scenario into a log (re-audit N10)."""
+    _no_model_build(monkeypatch)
+    scenario = tmp_path / "scen.mcap"
+    scenario.write_text(TABLE.read_text())
+    assert main(["run", str(scenario), "-o", str(scenario)]) == 2
+    assert "is the scenario" in capsys.readouterr().err
+    assert scenario.read_text() == TABLE.read_text()
+
+
 @pytest.mark.parametrize("value", ["1e7", "inf", "nan", "0", "1e-5"])
 def test_duration_flag_is_held_to_the_scenario_bounds(tmp_path, monkeypatch, capsys, value):
     """--duration-s 1e7 skipped the scenario's 3600 s bound (#12); below one step nothing ran."""

@@ -69,7 +69,7 @@ def execute(args: argparse.Namespace) -> int:
     path = _scenario_path(args.scenario)
     sc = load_scenario(path)
     duration = _checked_duration(args.duration_s, sc.run.duration_s, sc.run.macro_step_ms)
-    out = None if args.no_log else _checked_output(Path(args.output))
+    out = None if args.no_log else _checked_output(Path(args.output), path)
     model = TwinModel.from_scenario(sc, str(path))
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
@@ -99,10 +99,16 @@ def _checked_duration(arg: float | None, scenario_s: float, macro_step_ms: float
     return arg
 
 
-def _checked_output(out: Path) -> Path:
-    """The ``-o`` log path, refused before the run if the log could not be put there. An
-    existing log may be replaced (by a run that completes: :func:`_put_log`)."""
-    check_output(out, field="-o", force=True, suffix=".mcap")
+def _checked_output(out: Path, scenario: Path) -> Path:
+    """The ``-o`` log path, refused before the run if the log could not be put there (nor
+    the log of a run that does not complete). An existing log may be replaced by a run that
+    completes (:func:`_put_log`)."""
+    check_output(out, field="-o", force=True, suffix=".mcap", inputs={"scenario": scenario})
+    for status in ("failed", "interrupted"):
+        kept = _unfinished_log_path(out, status)
+        if kept.is_dir():
+            raise TwinInputError(f"is a directory where the log of a {status} run goes",
+                                 file=kept, field="-o", expected="no such directory")
     return out
 
 
