@@ -668,6 +668,8 @@ def replay_full(log: FieldLog, *, scenario: Any = None, scenario_file: str | Non
     finally:
         if out is not None:
             recorder.close(status)
+    if status == "interrupted":  # simulate() stops on Ctrl-C and returns: not a replay result
+        raise KeyboardInterrupt
     meta["replay.summary"] = json.dumps(summary.to_json())
     topics = recorder.topics() if out is None else {}
     return ReplayResult("full", inputs.source, topics, notes, list(inputs.gaps), meta,

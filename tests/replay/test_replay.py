@@ -317,3 +317,25 @@ def test_the_scenarios_ls_bleed_reaches_the_hydraulic_replay(tmp_path, monkeypat
     assert main(["calibrate", str(short), "--params", "swash.damping", "--max-replays", "1",
                  "--scenario", str(sc)]) == 0
     assert seen == [pytest.approx(0.75e-3)] * 2
+
+
+def test_a_stopped_full_replay_replaces_nothing(tmp_path, monkeypatch, capsys):
+    """Ctrl-C in a full replay: simulate() stops and returns, and the cut log replaced -o
+    (with --force) under exit 0 (re-audit N2). Now exit 130 and -o as it was."""
+    from twin import cosim
+
+    real_step, calls = cosim.step, []
+
+    def stopped_at_the_50th_step(model, s):
+        calls.append(1)
+        if len(calls) == 50:
+            raise KeyboardInterrupt
+        return real_step(model, s)
+
+    monkeypatch.setattr(cosim, "step", stopped_at_the_50th_step)
+    out = tmp_path / "full.mcap"
+    out.write_bytes(b"an earlier replay")
+    assert main(["replay", str(short_log(tmp_path, rows=100)), "-o", str(out), "--mode", "full",
+                 "--scenario", str(SCENARIO), "--soil", "none", "--force"]) == 130
+    assert out.read_bytes() == b"an earlier replay"
+    assert not list(tmp_path.glob("*.part"))
