@@ -40,3 +40,12 @@ def test_help_still_prints_the_usage(capsys):
     assert exit_status(["replay", "--help"]) == 0
     out = capsys.readouterr().out
     assert out.startswith("usage: twin replay") and "--engine-rpm" in out
+
+
+def test_no_command_is_one_line_on_stderr(capsys):
+    """``twin`` alone printed the whole help on stdout with exit 2 (re-audit N8)."""
+    assert cli.main([]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and "no command given" in lines[0] and "run" in lines[0]

@@ -62,6 +62,9 @@ CASES = [  # (source, edit, field, words the message must hold)
     (DIG, _set("operator", "feedback_gain_1_s", math.inf), "operator.feedback_gain_1_s",
      "finite"),
     (DIG, _set("soil", "surcharge_kpa", math.inf), "soil.surcharge_kpa", "finite"),
+    (DIG, _set("soil", "surcharge_kpa", 1e300), "soil.surcharge_kpa", "<= 100"),
+    (DIG, _set("operator", "feedback_gain_1_s", 1e300), "operator.feedback_gain_1_s",
+     "<= 100"),  # OverflowError traceback (re-audit N6)
     (TABLE, _set("initial", "swing_deg", math.nan), "initial.swing_deg", "finite"),
     (TABLE, _set("initial", "swing_deg", -math.inf), "initial.swing_deg", "finite"),
     (TABLE, _set("run", "duration_s", math.nan), "run.duration_s", "finite"),

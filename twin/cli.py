@@ -73,8 +73,9 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:  # argparse would name "twin", not the command the flag was given to
         parser.commands.get(args.command, parser).error(
             f"unrecognized arguments: {' '.join(unknown)}")
-    if not args.command:
-        parser.print_help()
+    if not args.command:  # usage on stderr in one line, as every other mistake
+        print(f"twin: no command given (expected one of {', '.join(COMMANDS)}; twin --help)",
+              file=sys.stderr)
         return 2
     module = importlib.import_module(_module_name(args.command))
     try:

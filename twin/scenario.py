@@ -156,7 +156,7 @@ class OperatorSpec(_Strict):
     valve: list[ValveTable] = []
     space: Literal["tip", "joint", "cylinder"] | None = None
     via: list[ViaPoint] = []
-    feedback_gain_1_s: Annotated[float, Field(ge=0)] = 4.0
+    feedback_gain_1_s: Annotated[float, Field(ge=0, le=100)] = 4.0  # 100 1/s: a 10 ms loop
     pilot_max_bar: Annotated[float, Field(gt=0, le=60)] = 50.0
     # the operator's hand (neuromuscular) lag on the lever and how far ahead he reads the
     # planned speed (twin.motion.operator.TrackingOperator); trajectory operators only.

@@ -339,3 +339,13 @@ def test_a_stopped_full_replay_replaces_nothing(tmp_path, monkeypatch, capsys):
                  "--scenario", str(SCENARIO), "--soil", "none", "--force"]) == 130
     assert out.read_bytes() == b"an earlier replay"
     assert not list(tmp_path.glob("*.part"))
+
+
+@pytest.mark.parametrize("rate", ["1e-6", "0.5", "2000", "inf", "nan"])
+def test_log_rate_outside_1_hz_to_the_step_rate_is_refused(tmp_path, capsys, rate):
+    """--log-rate 1e-6 logged one sample, inf and 1e9 passed (re-audit N7)."""
+    short = short_log(tmp_path, rows=40)
+    assert main(["replay", str(short), "-o", str(tmp_path / "r.mcap"), "--log-rate", rate]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--log-rate" in err
+    assert not (tmp_path / "r.mcap").exists()

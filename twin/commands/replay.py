@@ -55,12 +55,14 @@ def execute(args: argparse.Namespace) -> int:
 
     field = Path(args.field)
     out = Path(args.output) if args.output else default_output(field)
-    check_output(out, field="-o", force=args.force, suffix=".mcap",
+    check_output(out, field="-o" if args.output else None, force=args.force, suffix=".mcap",
                  inputs={"field log": field, "mapping file": args.mapping,
                          "scenario": args.scenario, "pump file": args.pump,
                          "valve file": args.valve})
-    if not args.log_rate > 0:
-        raise TwinInputError(f"{args.log_rate}", field="--log-rate", expected="> 0 Hz")
+    step_rate = 1.0 / rp.REPLAY_DT
+    if not 1.0 <= args.log_rate <= step_rate:  # as a scenario's log_rate_hz (NaN fails too)
+        raise TwinInputError(f"{args.log_rate:g} Hz", field="--log-rate",
+                             expected=f"1 to {step_rate:g} Hz (the replay's step rate)")
     rp.check_engine_rpm(args.engine_rpm)
     if args.mode == "full" and (args.pump or args.valve):
         raise TwinInputError("a full replay takes its parameter files from the scenario",
