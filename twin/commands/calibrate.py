@@ -18,6 +18,7 @@ import argparse
 from pathlib import Path
 
 from twin.commands import jsonout
+from twin.commands.interrupts import held_while_building
 from twin.errors import TwinInputError
 
 
@@ -68,7 +69,8 @@ def execute(args: argparse.Namespace) -> int:
     if args.output:
         cal.check_outputs(names, args.output, protect=protect, force=args.force)
     log = read_field_log(args.field, args.mapping)
-    model = HydraulicReplayModel(pump, valve, ls_bleed_diameter=ls_bleed_of(scenario))
+    with held_while_building():  # a Ctrl-C here could be lost inside CasADi
+        model = HydraulicReplayModel(pump, valve, ls_bleed_diameter=ls_bleed_of(scenario))
     result = cal.calibrate(log, names, model=model, engine_rpm=args.engine_rpm,
                            max_replays=args.max_replays)
     if args.output:

@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 from twin.commands import jsonout
+from twin.commands.interrupts import held_while_building
 from twin.errors import TwinInputError
 from twin.outputs import check_output, written_atomically
 
@@ -79,8 +80,9 @@ def execute(args: argparse.Namespace) -> int:
                                soil=args.soil, log_rate_hz=args.log_rate,
                                engine_rpm=args.engine_rpm, out=tmp, field_path=field)
         else:
-            model = rp.HydraulicReplayModel(pump, valve,
-                                            ls_bleed_diameter=rp.ls_bleed_of(scenario))
+            with held_while_building():  # a Ctrl-C here could be lost inside CasADi
+                model = rp.HydraulicReplayModel(pump, valve,
+                                                ls_bleed_diameter=rp.ls_bleed_of(scenario))
             result = rp.replay(log, model=model, log_rate_hz=args.log_rate,
                                engine_rpm=args.engine_rpm)
             rp.write_replay_log(result, tmp, field_path=field, pump=pump, valve=valve)

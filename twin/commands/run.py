@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from twin.commands import jsonout
+from twin.commands.interrupts import held_while_building
 from twin.errors import SimulationDiverged, TwinInputError
 from twin.outputs import check_output, part_path
 from twin.resources import bundled_path
@@ -70,7 +71,8 @@ def execute(args: argparse.Namespace) -> int:
     sc = load_scenario(path)
     duration = _checked_duration(args.duration_s, sc.run.duration_s, sc.run.macro_step_ms)
     out = None if args.no_log else _checked_output(Path(args.output), path)
-    model = TwinModel.from_scenario(sc, str(path))
+    with held_while_building():  # a Ctrl-C here could be lost inside CasADi
+        model = TwinModel.from_scenario(sc, str(path))
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
         summary, log = _run(model, duration, out, str(path), quiet=args.quiet or args.json)

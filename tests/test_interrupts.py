@@ -1,0 +1,39 @@
+"""Ctrl-C during a model build is held, then raised (twin.commands.interrupts)."""
+
+import os
+import signal
+import threading
+
+import pytest
+
+from twin.commands.interrupts import held_while_building
+
+
+def test_a_ctrl_c_inside_is_raised_after_the_block():
+    done = []
+    with pytest.raises(KeyboardInterrupt), held_while_building():
+        os.kill(os.getpid(), signal.SIGINT)  # what a user's Ctrl-C sends
+        done.append("the build went on")
+    assert done == ["the build went on"]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_no_ctrl_c_no_interrupt_and_the_blocks_own_error_goes_first():
+    with held_while_building():
+        pass
+    with pytest.raises(ValueError), held_while_building():
+        os.kill(os.getpid(), signal.SIGINT)
+        raise ValueError("a bad file")
+
+
+def test_outside_the_main_thread_the_block_runs_unchanged():
+    seen = []
+
+    def work():
+        with held_while_building():
+            seen.append(threading.current_thread().name)
+
+    t = threading.Thread(target=work, name="worker")
+    t.start()
+    t.join()
+    assert seen == ["worker"]

@@ -1,0 +1,33 @@
+"""Ctrl-C while CasADi builds a model: held until the build is done, then raised.
+
+A KeyboardInterrupt raised while CasADi's SWIG wrappers run can be swallowed by them (the
+second CLI audit saw 2 of 14 timed Ctrl-C during ``twin run``'s model build lost: the run then
+completed and replaced the user's log). Around a build the SIGINT handler only records the
+signal, and the interrupt is raised once the build has returned, where nothing can eat it.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+
+@contextmanager
+def held_while_building() -> Iterator[None]:
+    """Hold SIGINT inside the block; raise KeyboardInterrupt after it if one came.
+
+    Only in the main thread (signal handlers cannot be set elsewhere: a Dask worker thread
+    runs the block unchanged). An exception from the block itself goes first."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if caught:
+        raise KeyboardInterrupt
