@@ -273,3 +273,33 @@ def test_ctrl_c_during_the_model_build_stops_the_run(tmp_path, monkeypatch, caps
     assert main(["run", str(TABLE), "-o", str(out), "--duration-s", "0.05"]) == 130
     assert out.read_bytes() == b"an older log"
     assert "interrupted" in capsys.readouterr().err
+
+
+def test_a_second_ctrl_c_while_the_log_closes_leaves_a_whole_log(tmp_path, monkeypatch, capsys):
+    """Ctrl-C stops the run; a second one while the log is closed and renamed cut it short
+    (no summary, left as .part; the process ended on the signal, re-audit S1). It is ignored
+    there now: a whole RUN.interrupted.mcap and exit 130."""
+    import os
+    import signal
+
+    from twin import cosim  # noqa: PLC0415
+    from twin.io.sim_log import RunRecorder  # noqa: PLC0415
+
+    real_step, real_close, steps = cosim.step, RunRecorder.close, []
+
+    def first_ctrl_c(model, s):
+        steps.append(1)
+        if len(steps) == 30:
+            raise KeyboardInterrupt
+        return real_step(model, s)
+
+    def second_ctrl_c(self, status="complete"):
+        os.kill(os.getpid(), signal.SIGINT)
+        real_close(self, status)
+
+    monkeypatch.setattr(cosim, "step", first_ctrl_c)
+    monkeypatch.setattr(RunRecorder, "close", second_ctrl_c)
+    out = tmp_path / "run.mcap"
+    assert main(["run", str(TABLE), "-o", str(out), "--duration-s", "0.1"]) == 130
+    assert _status(tmp_path / "run.interrupted.mcap") == "interrupted"  # whole: no --recover
+    assert not out.exists() and not (tmp_path / "run.mcap.part").exists()

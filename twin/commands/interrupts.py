@@ -1,4 +1,5 @@
-"""Ctrl-C while CasADi builds a model: held until the build is done, then raised.
+"""Ctrl-C while CasADi builds a model: held until the build is done, then raised; and
+ignored while a log is closed.
 
 A KeyboardInterrupt raised while CasADi's SWIG wrappers run can be swallowed by them (the
 second CLI audit saw 2 of 14 timed Ctrl-C during ``twin run``'s model build lost: the run then
@@ -31,3 +32,17 @@ def held_while_building() -> Iterator[None]:
         signal.signal(signal.SIGINT, previous)
     if caught:
         raise KeyboardInterrupt
+
+
+@contextmanager
+def ignored_while_closing() -> Iterator[None]:
+    """Ignore SIGINT inside the block: a second Ctrl-C while a log is closed and renamed
+    would leave it without its summary and footer (main thread only, as above)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from twin.commands import jsonout
-from twin.commands.interrupts import held_while_building
+from twin.commands.interrupts import held_while_building, ignored_while_closing
 from twin.errors import SimulationDiverged, TwinInputError
 from twin.outputs import check_output, part_path
 from twin.resources import bundled_path
@@ -160,6 +160,11 @@ def _put_log(recorder: RunRecorder | None, out: Path | None, status: str) -> Pat
     that rename fails, the log stays at ``RUN.mcap.part``. Returns where it is."""
     if recorder is None or out is None:
         return None
+    with ignored_while_closing():
+        return _close_and_rename(recorder, out, status)
+
+
+def _close_and_rename(recorder: RunRecorder, out: Path, status: str) -> Path:
     recorder.close(status)
     part = part_path(out)
     target = out if status == "complete" else _unfinished_log_path(out, status)
