@@ -52,7 +52,7 @@ def default_output(field: Path) -> Path:
 def execute(args: argparse.Namespace) -> int:
     from twin import replay as rp
     from twin.io.field import read_field_log
-    from twin.scenario import load_scenario
+    from twin.scenario import MIN_LOG_RATE_HZ, load_scenario
 
     field = Path(args.field)
     out = Path(args.output) if args.output else default_output(field)
@@ -61,9 +61,10 @@ def execute(args: argparse.Namespace) -> int:
                          "scenario": args.scenario, "pump file": args.pump,
                          "valve file": args.valve})
     step_rate = 1.0 / rp.REPLAY_DT
-    if not 1.0 <= args.log_rate <= step_rate:  # as a scenario's log_rate_hz (NaN fails too)
+    if not MIN_LOG_RATE_HZ <= args.log_rate <= step_rate:  # as a scenario's (NaN fails too)
         raise TwinInputError(f"{args.log_rate:g} Hz", field="--log-rate",
-                             expected=f"1 to {step_rate:g} Hz (the replay's step rate)")
+                             expected=f"{MIN_LOG_RATE_HZ:g} to {step_rate:g} Hz (the "
+                                      "replay's step rate)")
     rp.check_engine_rpm(args.engine_rpm)
     if args.mode == "full" and (args.pump or args.valve):
         raise TwinInputError("a full replay takes its parameter files from the scenario",
