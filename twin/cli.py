@@ -27,6 +27,7 @@ COMMANDS = {
     "compare": "error figures between a measured log and a run, per channel",
     "calibrate": "fit grey-box parameters to a field or bench log",
     "sweep": "many runs over a parameter grid, locally or on a Dask cluster",
+    "modes": "linearise a run at a time: its modes (frequency, damping, states taking part)",
 }
 
 

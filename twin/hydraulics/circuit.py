@@ -420,6 +420,7 @@ class Circuit:
         self._index = {n: i for i, n in enumerate(self.state_names)}
         self._uindex = {n: i for i, n in enumerate(self.input_names)}
         self._oindex = {n: i for i, n in enumerate(self.output_names)}
+        self._lin: ca.Function | None = None  # built on first use (linear analysis only)
 
     def integration_matrix(self) -> ca.SX:
         """The matrix the Rosenbrock integrator uses in place of the Jacobian.
@@ -692,6 +693,20 @@ class Circuit:
         """Jacobian d xdot / d x (dense numpy)."""
         _, jac = self._fj_call(x, u)
         return jac.copy()
+
+    def linearisation(self, x, u) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Exact first derivatives at (x, u): ``A = d xdot/dx``, ``B = d xdot/du``,
+        ``C = dy/dx``, ``D = dy/du`` (dense, SI; rows and columns named by
+        :attr:`state_names`, :attr:`input_names` and :attr:`output_names`). CasADi's own
+        symbolic derivatives, so no finite-difference step has to be chosen for states
+        whose scales differ by ten orders (Pa against m)."""
+        if self._lin is None:
+            sx, su, f, y = self._sx, self._su, self._xdot_sx, self._out_sx
+            self._lin = ca.Function("twin_circuit_lin", [sx, su], [
+                ca.densify(ca.jacobian(f, sx)), ca.densify(ca.jacobian(f, su)),
+                ca.densify(ca.jacobian(y, sx)), ca.densify(ca.jacobian(y, su))])
+        a, b, c, d = self._lin(np.asarray(x, float), np.asarray(u, float))
+        return tuple(np.array(m, dtype=float) for m in (a, b, c, d))  # type: ignore[return-value]
 
     def f_numpy(self, x, u) -> np.ndarray:
         """The same equations evaluated in plain Python/numpy floats (no CasADi)."""

@@ -1,0 +1,137 @@
+"""Linear analysis (twin.analysis.linear, ``twin modes``): modes of the coupled twin.
+
+Code tests are exact on small known systems; the physics test checks the boom's oil-column
+mode against the textbook single-degree-of-freedom estimate (Merritt 1967 §5.2: hydraulic
+spring ``k = beta A_h^2 / V_h + beta A_r^2 / V_r`` against the boom's inertia).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from twin.analysis.linear import CoupledRates, linearise, modes_of
+from twin.cli import main
+from twin.cosim import TwinModel, simulate
+from twin.hydraulics.cylinder import chamber_volumes, stroke_position
+from twin.resources import bundled_path
+from twin.scenario import load_scenario
+
+T_LOWERING_S = 1.5  # Table 7.10: the boom lowers on its 0-30 % ramp (0-2 s), nothing else moves
+
+
+def _spring_mass_lag(wn: float, zeta: float, tau: float) -> np.ndarray:
+    """States (position, velocity, lag): x'' + 2 zeta wn x' + wn^2 x = 0, y' = -y / tau + x."""
+    return np.array([[0.0, 1.0, 0.0],
+                     [-wn * wn, -2.0 * zeta * wn, 0.0],
+                     [1.0, 0.0, -1.0 / tau]])
+
+
+def test_modes_of_a_spring_mass_damper_and_a_lag():
+    wn, zeta, tau = 2 * math.pi * 3.0, 0.05, 0.2
+    modes = modes_of(_spring_mass_lag(wn, zeta, tau), ("x", "v", "y"))
+    assert len(modes) == 2  # the complex pair counted once
+    lag, osc = modes  # slowest first: 0.8 Hz lag, then the 3 Hz pair
+    assert not lag.oscillatory and lag.time_constant_s == pytest.approx(tau, rel=1e-12)
+    assert lag.damping_ratio == pytest.approx(1.0)
+    assert lag.dominant(0.5)[0][0] == "y"
+    assert osc.oscillatory
+    assert osc.natural_frequency_hz == pytest.approx(3.0, rel=1e-12)
+    assert osc.damping_ratio == pytest.approx(zeta, rel=1e-12)
+    assert osc.damped_frequency_hz == pytest.approx(3.0 * math.sqrt(1 - zeta ** 2), rel=1e-12)
+    # the pair lives in x and v only; its participation sums to one
+    assert sum(p for _, p in osc.participation) == pytest.approx(1.0)
+    assert dict(osc.participation)["y"] < 1e-12
+
+
+def test_participation_does_not_depend_on_state_units():
+    """p_ki = |l_ki r_ki| is invariant under w -> S w (Pa against bar, m against mm)."""
+    a = _spring_mass_lag(2 * math.pi * 3.0, 0.05, 0.2)
+    s = np.diag([1e5, 1e-3, 17.0])
+    scaled = modes_of(s @ a @ np.linalg.inv(s), ("x", "v", "y"))
+    for m1, m2 in zip(modes_of(a, ("x", "v", "y")), scaled, strict=True):
+        assert m1.eigenvalue == pytest.approx(m2.eigenvalue, rel=1e-9)
+        assert dict(m1.participation) == pytest.approx(dict(m2.participation), abs=1e-9)
+
+
+def test_a_growing_mode_has_negative_damping():
+    (mode,) = [m for m in modes_of(_spring_mass_lag(10.0, -0.1, 1.0), "xvy") if m.oscillatory]
+    assert mode.damping_ratio == pytest.approx(-0.1) and mode.eigenvalue.real > 0
+
+
+@pytest.fixture(scope="module")
+def lowering():
+    path = bundled_path("scenarios", "table-7-10-duty-cycle.toml")
+    model = TwinModel.from_scenario(load_scenario(path), str(path))
+    state, _ = simulate(model, duration=T_LOWERING_S)
+    return model, state, linearise(model, state)
+
+
+def test_the_jacobian_predicts_the_coupled_equations(lowering):
+    """A dw along a mixed direction (joint angles and rates, pressures, spools) against a
+    central difference of the nonlinear coupled equations: the CasADi blocks, the
+    finite-difference mechanics and the chain rule through the cylinder forces agree."""
+    model, state, lin = lowering
+    rates = CoupledRates(model, state)
+    rng = np.random.default_rng(7)
+    # small steps: the smoothed orifices near zero flow (pump.p_i against p_c) bend within
+    # a few hundred Pa, so 1 kPa steps measure curvature, not the derivative
+    scale = np.array([1e-5 if n.endswith((".angle", ".rate")) else
+                      10.0 if n.rsplit(".", 1)[-1].startswith("p_") else 1e-9
+                      for n in lin.state_names])
+    for _ in range(3):
+        d = rng.standard_normal(scale.size) * scale
+        fd = (rates(lin.w0 + d) - rates(lin.w0 - d)) / 2.0
+        lin_d = lin.a @ d
+        assert np.linalg.norm(lin_d - fd) <= 1e-4 * np.linalg.norm(fd)
+
+
+def test_boom_oil_column_mode_against_the_hand_calculation(lowering):
+    """The boom's lightly damped mode in lowering (the 2.2-2.6 Hz of issue #4's runs) is its
+    oil column: f = sqrt(k G^2 / J) / 2 pi with the chambers' hydraulic spring k (N/m), the
+    lever G = dL/d theta (m/rad) and the boom's inertia J with the other joints held
+    (Pinocchio CRBA). Measured: hand 2.79 Hz, mode 2.71 Hz (the rest is gravity's stiffness
+    and the arm's and bucket's own oil columns); damping ratio 0.031."""
+    model, state, lin = lowering
+    m, c = model.machine, model.circuit
+    x = dict(zip(c.state_names, state.x, strict=True))
+    cyl, i = c.cylinders["boom"], m.cylinder_names.index("boom")
+    length = m.cylinder_kinematics(state.mech.q, state.mech.v).lengths[i]
+    v_head, v_rod = chamber_volumes(cyl, stroke_position(cyl, length))
+    g = cyl.geometry
+    k = (c.oil.bulk_modulus(x["boom.p_head"]) * g.area_head ** 2 / v_head
+         + c.oil.bulk_modulus(x["boom.p_rod"]) * g.area_rod ** 2 / v_rod)
+    ib = m.q_index("boom")
+    lever = m.cylinder_jacobian(state.mech.q)[i, ib]
+    inertia = pin.crba(m.model, m.model.createData(), state.mech.q)[ib, ib]
+    f_hand = math.sqrt(k * lever ** 2 / inertia) / (2 * math.pi)
+    (boom,) = [md for md in lin.modes() if md.oscillatory
+               and dict(md.dominant(0.3)).keys() >= {"boom.rate", "boom.p_head"}]
+    assert boom.natural_frequency_hz == pytest.approx(f_hand, rel=0.05)
+    assert 0.0 < boom.damping_ratio < 0.1
+
+
+def test_twin_modes_json(capsys):
+    assert main(["modes", "--at-s", str(T_LOWERING_S), "--max-hz", "30", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["t_s"] == pytest.approx(T_LOWERING_S)
+    assert all(md["natural_frequency_hz"] <= 30 for md in out["modes"])
+    boom = [md for md in out["modes"] if md["kind"] == "oscillatory"
+            and "boom.p_head" in md["dominant_states"]]
+    assert len(boom) == 1 and 2.0 < boom[0]["natural_frequency_hz"] < 3.5
+
+
+@pytest.mark.parametrize("argv, field", [
+    (["--at-s", "99"], "--at-s"),
+    (["--at-s", "nan"], "--at-s"),
+    (["--at-s", "1", "--max-hz", "0"], "--max-hz"),
+    (["--at-s", "1", "--share", "1.5"], "--share"),
+])
+def test_twin_modes_bad_options_are_one_line(capsys, argv, field):
+    assert main(["modes", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and field in err

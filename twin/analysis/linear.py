@@ -1,0 +1,221 @@
+"""Linear analysis of the coupled twin at one instant of a run: its modes.
+
+A hydraulic engineer asks of a design "which oscillation is that, how damped is it, and what
+takes part in it?". This module answers with the eigenvalues of the coupled machine and
+circuit, linearised at a state the run reached (frozen-time linearisation, as system-simulation
+packages do at a chosen time of a transient run).
+
+State of the linear model, ``w = (theta, theta_dot, x)``:
+
+- ``theta`` - the independent joint angles (swing, boom, arm, bucket), rad; the passive joints
+  of the bucket linkage follow from the loop closure (:meth:`Machine.project`), so the model has
+  no constraint-drift modes of the Baumgarte stabilisation;
+- ``theta_dot`` - their rates, rad/s;
+- ``x`` - every state of the circuit (pressures Pa, spool positions m, swash angle rad, ...).
+
+Equations, with the pilot pressures, the shaft speed and the soil force frozen at their values
+in the run (open loop: the operator's correction and the engine's governor are not in it)::
+
+    d theta/dt     = theta_dot
+    d theta_dot/dt = a(theta, theta_dot, F(x, L, L_dot))     constrained dynamics (Pinocchio)
+    dx/dt          = f(x, u(L, L_dot))                       the circuit (CasADi)
+
+with cylinder lengths and speeds ``L(theta)``, ``L_dot(theta, theta_dot)``. The circuit's own
+derivatives (``A``, ``B``, ``C``) are CasADi's exact ones
+(:meth:`Circuit.linearisation`); the mechanics' are central differences in the 8 mechanical
+coordinates, and ``d a/dF`` is exact from one difference because ``a`` is linear in the
+cylinder forces.
+
+A mode is an eigenvalue ``lambda`` of the Jacobian: natural frequency ``|lambda| / 2 pi``,
+damping ratio ``-Re(lambda) / |lambda|`` (an oscillation when ``Im(lambda) != 0``), time
+constant ``-1 / Re(lambda)`` for a real one. Which states take part is told by the
+participation factors ``p_ki = |l_ki r_ki| / sum_i |l_ki r_ki|`` (right eigenvector ``r_k``,
+left ``l_k``; Perez-Arriaga, Verghese & Schweppe 1982): they do not depend on the units or
+scaling of the states.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+#: central-difference steps of the mechanical coordinates (rad, rad/s): 1e-6 of a joint's
+#: range keeps the truncation error (h^2) and round-off (eps/h) both below 1e-8 relative
+THETA_STEP_RAD = 1e-6
+RATE_STEP_RAD_S = 1e-6
+
+
+@dataclass(frozen=True)
+class LinearModel:
+    """``dw/dt ~ A (w - w0)`` at time ``t_s`` of a run; ``state_names`` names each entry of w."""
+
+    a: np.ndarray
+    state_names: tuple[str, ...]
+    t_s: float
+    w0: np.ndarray
+
+    def modes(self) -> list[Mode]:
+        """Every mode, slowest natural frequency first (a complex pair counted once)."""
+        return modes_of(self.a, self.state_names)
+
+
+@dataclass(frozen=True)
+class Mode:
+    """One eigenvalue of a linear model with what takes part in it."""
+
+    eigenvalue: complex  # 1/s
+    participation: tuple[tuple[str, float], ...] = field(repr=False)  # (state, share), summing to 1
+
+    @property
+    def natural_frequency_hz(self) -> float:
+        return abs(self.eigenvalue) / (2.0 * math.pi)
+
+    @property
+    def damped_frequency_hz(self) -> float:
+        return abs(self.eigenvalue.imag) / (2.0 * math.pi)
+
+    @property
+    def damping_ratio(self) -> float:
+        """-Re(lambda) / |lambda|: 1 for a real decaying mode, < 0 if it grows."""
+        mag = abs(self.eigenvalue)
+        return -self.eigenvalue.real / mag if mag > 0.0 else 1.0
+
+    @property
+    def oscillatory(self) -> bool:
+        return abs(self.eigenvalue.imag) > 1e-9 * max(abs(self.eigenvalue), 1.0)
+
+    @property
+    def time_constant_s(self) -> float:
+        """-1 / Re(lambda) (inf for an undamped or integrating mode, negative if it grows)."""
+        re = self.eigenvalue.real
+        return -1.0 / re if re != 0.0 else math.inf
+
+    def dominant(self, share: float = 0.1) -> tuple[tuple[str, float], ...]:
+        """The states with at least ``share`` of the participation, largest first."""
+        return tuple((n, p) for n, p in self.participation if p >= share)
+
+    def to_json(self) -> dict[str, Any]:
+        return {"natural_frequency_hz": self.natural_frequency_hz,
+                "damped_frequency_hz": self.damped_frequency_hz,
+                "damping_ratio": self.damping_ratio,
+                "eigenvalue_re_1_s": self.eigenvalue.real,
+                "eigenvalue_im_1_s": abs(self.eigenvalue.imag),
+                "dominant_states": {n: round(p, 4) for n, p in self.dominant()}}
+
+
+def modes_of(a: np.ndarray, names: Sequence[str]) -> list[Mode]:
+    """Modes of ``dw/dt = A w`` (module docstring): one per real eigenvalue and per complex
+    pair (the one with positive imaginary part), sorted by natural frequency."""
+    lam, right = np.linalg.eig(a)
+    left = np.linalg.inv(right)  # rows: left eigenvectors, normalised so that L R = I
+    out = []
+    for k in np.argsort(np.abs(lam), kind="stable"):
+        if lam[k].imag < -1e-9 * max(abs(lam[k]), 1.0):
+            continue  # the conjugate of a pair already listed
+        p = np.abs(left[k, :] * right[:, k])
+        p = p / p.sum() if p.sum() > 0 else p
+        order = np.argsort(-p, kind="stable")
+        out.append(Mode(complex(lam[k]), tuple((names[i], float(p[i])) for i in order)))
+    return out
+
+
+class CoupledRates:
+    """The coupled equations of the module docstring as a function of ``w = (theta,
+    theta_dot, x)``, with the inputs of ``state`` frozen: ``rates(w) -> dw/dt``.
+
+    ``model`` is a :class:`twin.cosim.TwinModel`, ``state`` a :class:`twin.cosim.TwinState`
+    of a run of it (pilots, engine speed and soil force are taken from it)."""
+
+    def __init__(self, model: Any, state: Any) -> None:
+        m = model.machine
+        self.model, self.state = model, state
+        self.independent = [i for i in range(m.model.nq)
+                            if m.joint_names[i] not in m.passive_joints]
+        self.u0 = np.array(state.u, dtype=float)
+        self.u0[model.u_shaft] = state.omega.omega_rad_s
+        self.tip = None if state.contact is None else _frozen_tip_force(state)
+        joints = [m.joint_names[i] for i in self.independent]
+        self.names = tuple([f"{j}.angle" for j in joints] + [f"{j}.rate" for j in joints]
+                           + list(model.circuit.state_names))
+        ind = self.independent
+        self.w0 = np.concatenate([state.mech.q[ind], state.mech.v[ind], state.x])
+
+    @property
+    def n_mech(self) -> int:
+        """Number of independent joints (the first 2 n_mech entries of w are mechanical)."""
+        return len(self.independent)
+
+    def mech_point(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Joint positions and rates (every joint, loop closed) of w's mechanical part."""
+        n = self.n_mech
+        q, v = self.state.mech.q.copy(), self.state.mech.v.copy()
+        q[self.independent], v[self.independent] = w[:n], w[n:2 * n]
+        s = self.model.machine.project(q, v)
+        return s.q, s.v
+
+    def inputs(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Circuit inputs: the frozen ones with the cylinder lengths and speeds at (q, v)."""
+        kin = self.model.machine.cylinder_kinematics(q, v)
+        u = self.u0.copy()
+        u[self.model.u_len], u[self.model.u_speed_cyl] = kin.lengths, kin.speeds
+        return u
+
+    def forces(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Cylinder forces (N) from the circuit."""
+        out = np.asarray(self.model._out(x, u)[0], dtype=float)
+        return out[self.model.force_idx].copy()
+
+    def accel(self, q: np.ndarray, v: np.ndarray, forces: np.ndarray) -> np.ndarray:
+        """Independent joints' accelerations (rad/s^2) from the constrained dynamics."""
+        return self.model.machine.forward_dynamics(q, v, forces, self.tip)[self.independent]
+
+    def __call__(self, w: np.ndarray) -> np.ndarray:
+        n = self.n_mech
+        x = w[2 * n:]
+        q, v = self.mech_point(w)
+        u = self.inputs(q, v)
+        xdot = np.asarray(self.model.circuit.f(x, u), dtype=float)
+        return np.concatenate([w[n:2 * n], self.accel(q, v, self.forces(x, u)), xdot])
+
+
+def linearise(model: Any, state: Any) -> LinearModel:
+    """The coupled twin (a :class:`twin.cosim.TwinModel`) linearised at ``state`` (a
+    :class:`twin.cosim.TwinState` of a run of it), module docstring."""
+    rates = CoupledRates(model, state)
+    n_th, w0 = rates.n_mech, rates.w0
+    x0 = w0[2 * n_th:]
+    q0, v0 = rates.mech_point(w0)
+    u_op = rates.inputs(q0, v0)
+    a_h, _, c_h, _ = model.circuit.linearisation(x0, u_op)
+    # columns of the mechanical coordinates: central differences of the whole composite
+    # (kinematics -> circuit inputs -> forces and xdot -> accelerations), x held
+    mech_cols = []
+    for j in range(2 * n_th):
+        h = THETA_STEP_RAD if j < n_th else RATE_STEP_RAD_S
+        e = np.zeros_like(w0)
+        e[j] = h
+        mech_cols.append((rates(w0 + e) - rates(w0 - e)) / (2 * h))
+    # d accel / dF: exact from one difference per force (accel is linear in F)
+    f0 = rates.forces(x0, u_op)
+    a_base = rates.accel(q0, v0, f0)
+    d_acc_d_force = np.column_stack([
+        (rates.accel(q0, v0, f0 + 1e3 * e) - a_base) / 1e3 for e in np.eye(f0.size)])
+    n = w0.size
+    a = np.zeros((n, n))
+    a[:, :2 * n_th] = np.column_stack(mech_cols)
+    a[n_th:2 * n_th, 2 * n_th:] = d_acc_d_force @ c_h[model.force_idx, :]
+    a[2 * n_th:, 2 * n_th:] = a_h
+    return LinearModel(a, rates.names, float(state.t), w0)
+
+
+def _frozen_tip_force(state: Any) -> np.ndarray:
+    """The world tip force the last step applied (soil and payload), held constant."""
+    tf = state.tip_force
+    payload = -state.contact.fill.weight
+    if tf is None:
+        return np.array([0.0, 0.0, payload])
+    return np.array([tf.fx, 0.0, tf.fz + payload])

@@ -1,0 +1,95 @@
+"""``twin modes [SCENARIO] --at-s T [--max-hz F] [--json]``: the modes of the coupled twin.
+
+Runs the scenario to ``T`` seconds, linearises machine and circuit together at the state
+reached (:mod:`twin.analysis.linear`: pilots, engine speed and soil force frozen) and lists
+the modes below ``--max-hz``: natural frequency, damping ratio and the states that take part
+(participation factors). It tells which oscillation of a run is which: the boom's oil column,
+the pump's regulation, a spool.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from twin.commands import jsonout
+from twin.commands.interrupts import held_while_building
+from twin.errors import TwinInputError
+from twin.resources import bundled_path
+
+DEFAULT_SCENARIO = "table-7-10-duty-cycle.toml"
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", nargs="?", help=f"scenario TOML (default: bundled "
+                                               f"scenarios/{DEFAULT_SCENARIO})")
+    p.add_argument("--at-s", type=float, required=True,
+                   help="time of the run (s) at which to linearise")
+    p.add_argument("--max-hz", type=float, default=100.0,
+                   help="list modes up to this natural frequency (Hz, default 100)")
+    p.add_argument("--share", type=float, default=0.1,
+                   help="name the states with at least this participation (0-1, default 0.1)")
+    p.add_argument("--json", action="store_true", help="print the modes as one JSON object")
+
+
+def execute(args: argparse.Namespace) -> int:
+    from twin.analysis.linear import linearise  # noqa: PLC0415 (CLI start-up stays fast)
+    from twin.cosim import TwinModel, simulate  # noqa: PLC0415
+    from twin.scenario import load_scenario  # noqa: PLC0415
+
+    path = Path(args.scenario) if args.scenario else bundled_path("scenarios",
+                                                                   DEFAULT_SCENARIO)
+    _check_positive(args.max_hz, "--max-hz", "a frequency > 0 Hz")
+    if not (math.isfinite(args.share) and 0.0 < args.share <= 1.0):
+        raise TwinInputError(f"share {args.share:g}", field="--share", expected="0 < share <= 1")
+    sc = load_scenario(path)
+    step_s = sc.run.macro_step_ms * 1e-3
+    if not (math.isfinite(args.at_s) and step_s <= args.at_s <= sc.run.duration_s):
+        raise TwinInputError(f"time {args.at_s:g} s", file=path, field="--at-s",
+                             expected=f"{step_s:g} (one macro step) to the scenario's "
+                                      f"run.duration_s {sc.run.duration_s:g} s")
+    with held_while_building():  # a Ctrl-C here could be lost inside CasADi
+        model = TwinModel.from_scenario(sc, str(path))
+    try:
+        state, summary = simulate(model, duration=args.at_s)
+    except KeyboardInterrupt:
+        return 130
+    if summary.status != "complete":
+        return 130
+    lin = linearise(model, state)
+    listed = [md for md in lin.modes() if md.natural_frequency_hz <= args.max_hz]
+    if args.json:
+        print(jsonout.dumps({"scenario": str(path), "t_s": lin.t_s, "max_hz": args.max_hz,
+                             "n_states": len(lin.state_names),
+                             "modes": [_mode_json(md, args.share) for md in listed]}))
+    else:
+        _print_table(sc.meta.name or path.name, lin.t_s, listed, args.share)
+    return 0
+
+
+def _check_positive(value: float, field: str, expected: str) -> None:
+    if not (math.isfinite(value) and value > 0.0):
+        raise TwinInputError(f"{value:g}", field=field, expected=expected)
+
+
+def _mode_json(md, share: float) -> dict:
+    out = md.to_json()
+    out["dominant_states"] = {n: round(p, 4) for n, p in md.dominant(share)}
+    out["kind"] = _kind(md)
+    return out
+
+
+def _kind(md) -> str:
+    if md.eigenvalue.real > 0.0:
+        return "growing"
+    return "oscillatory" if md.oscillatory else "real"
+
+
+def _print_table(name: str, t_s: float, modes: list, share: float) -> None:
+    print(f"{name}: modes at t = {t_s:.3f} s (pilots, engine speed and soil force frozen)")
+    print(f"  {'f_n [Hz]':>9}  {'zeta':>7}  {'kind':<11}  states taking part (>= {share:.0%})")
+    for md in modes:
+        states = ", ".join(f"{n} {p:.0%}" for n, p in md.dominant(share))
+        print(f"  {md.natural_frequency_hz:9.3f}  {md.damping_ratio:7.3f}  {_kind(md):<11}  "
+              f"{states}")
