@@ -135,3 +135,41 @@ def test_twin_modes_bad_options_are_one_line(capsys, argv, field):
     assert main(["modes", *argv]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and field in err
+
+
+def test_holding_a_state_removes_its_row_and_column():
+    from twin.analysis.linear import LinearModel
+
+    lin = LinearModel(_spring_mass_lag(10.0, 0.1, 0.5), ("x", "v", "y"), 0.0, np.zeros(3))
+    held = lin.holding(["y"])
+    assert held.state_names == ("x", "v") and held.a.shape == (2, 2)
+    assert [m.oscillatory for m in held.modes()] == [True]
+    with pytest.raises(KeyError, match="no state 'z'"):
+        lin.holding(["z"])
+
+
+def test_twin_modes_unknown_held_state_is_one_line(capsys):
+    assert main(["modes", "--at-s", "0.01", "--hold", "boom.nope"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--hold" in err and "boom.nope" in err
+
+
+def test_lowering_in_clay_is_a_growing_boom_mode_through_the_main_spool():
+    """Clay cycle, t = 16 s (back to the start, the boom lowering): the boom's oil column is
+    negatively damped (measured 2.79 Hz, zeta -0.064), and only with its main spool free: held,
+    the same mode is damped (zeta +0.20). The spool meters 6 l/min in at -1.97 mm while the
+    head meters 60 l/min out at 165 bar and the rod side sits at -0.95 bar."""
+    path = bundled_path("scenarios", "dig-clay-1500rpm.toml")
+    model = TwinModel.from_scenario(load_scenario(path), str(path))
+    state, _ = simulate(model, duration=16.0)
+    lin = linearise(model, state)
+
+    def boom_mode(lm):
+        (md,) = [m for m in lm.modes() if m.oscillatory
+                 and dict(m.dominant(0.3)).keys() >= {"boom.rate", "boom.p_head"}]
+        return md
+
+    free, held = boom_mode(lin), boom_mode(lin.holding(["boom.x_spool"]))
+    assert 2.0 < free.natural_frequency_hz < 3.5
+    assert free.damping_ratio < -0.03
+    assert held.damping_ratio > 0.1

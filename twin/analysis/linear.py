@@ -62,6 +62,16 @@ class LinearModel:
         """Every mode, slowest natural frequency first (a complex pair counted once)."""
         return modes_of(self.a, self.state_names)
 
+    def holding(self, names: Sequence[str]) -> LinearModel:
+        """The model with these states held at their operating values (their rows and
+        columns removed): "what if this spool did not move?". KeyError names an unknown one."""
+        unknown = [n for n in names if n not in self.state_names]
+        if unknown:
+            raise KeyError(f"no state {unknown[0]!r}; states: {', '.join(self.state_names)}")
+        keep = [i for i, n in enumerate(self.state_names) if n not in set(names)]
+        return LinearModel(self.a[np.ix_(keep, keep)],
+                           tuple(self.state_names[i] for i in keep), self.t_s, self.w0[keep])
+
 
 @dataclass(frozen=True)
 class Mode:

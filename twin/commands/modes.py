@@ -1,4 +1,4 @@
-"""``twin modes [SCENARIO] --at-s T [--max-hz F] [--json]``: the modes of the coupled twin.
+"""``twin modes [SCENARIO] --at-s T [--max-hz F] [--hold STATE] [--json]``: the twin's modes.
 
 Runs the scenario to ``T`` seconds, linearises machine and circuit together at the state
 reached (:mod:`twin.analysis.linear`: pilots, engine speed and soil force frozen) and lists
@@ -30,6 +30,9 @@ def configure(p: argparse.ArgumentParser) -> None:
                    help="list modes up to this natural frequency (Hz, default 100)")
     p.add_argument("--share", type=float, default=0.1,
                    help="name the states with at least this participation (0-1, default 0.1)")
+    p.add_argument("--hold", action="append", default=[], metavar="STATE",
+                   help="hold this state at its value (e.g. boom.x_spool: what if the spool "
+                        "did not move?); repeatable")
     p.add_argument("--json", action="store_true", help="print the modes as one JSON object")
 
 
@@ -58,9 +61,17 @@ def execute(args: argparse.Namespace) -> int:
     if summary.status != "complete":
         return 130
     lin = linearise(model, state)
+    try:
+        lin = lin.holding(args.hold)
+    except KeyError:
+        bad = next(n for n in args.hold if n not in lin.state_names)
+        raise TwinInputError(f"no state {bad!r}", field="--hold",
+                             expected="a state of the model (e.g. boom.x_spool, p_ls, "
+                                      "pump.alpha, boom.rate)") from None
     listed = [md for md in lin.modes() if md.natural_frequency_hz <= args.max_hz]
     if args.json:
         print(jsonout.dumps({"scenario": str(path), "t_s": lin.t_s, "max_hz": args.max_hz,
+                             "held_states": list(args.hold),
                              "n_states": len(lin.state_names),
                              "modes": [_mode_json(md, args.share) for md in listed]}))
     else:
