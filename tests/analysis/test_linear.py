@@ -173,3 +173,66 @@ def test_lowering_in_clay_is_a_growing_boom_mode_through_the_main_spool():
     assert 2.0 < free.natural_frequency_hz < 3.5
     assert free.damping_ratio < -0.03
     assert held.damping_ratio > 0.1
+
+
+def test_frequency_response_of_a_spring_mass_damper():
+    from twin.analysis.linear import LinearModel
+
+    wn, zeta = 2 * math.pi * 3.0, 0.05
+    lin = LinearModel(_spring_mass_lag(wn, zeta, 0.2), ("x", "v", "y"), 0.0, np.zeros(3),
+                      b=np.array([[0.0], [1.0], [0.0]]), input_names=("force",),
+                      c=np.zeros((0, 3)), d=np.zeros((0, 1)))
+    (h,) = lin.frequency_response("force", "x", [3.0])
+    assert abs(h) == pytest.approx(1.0 / (2 * zeta * wn * wn), rel=1e-12)  # at resonance
+    assert math.degrees(math.atan2(h.imag, h.real)) == pytest.approx(-90.0, abs=1e-9)
+    with pytest.raises(KeyError, match="no input 'pilot'"):
+        lin.frequency_response("pilot", "x", [1.0])
+
+
+def test_pilot_to_speed_gain_of_the_lowering_boom_against_the_hand_calculation(lowering):
+    """Below the boom's 2.7 Hz mode the head pressure holds the load (63 bar) and the boom's
+    speed follows the meter-out edge: v = Cd A_out(x) sqrt(2 p_h / rho) / A_head (eq. 2.10),
+    with the spool at pilot A_p = (k + k_ff) x: centring spring k (Table 3.2) stiffened by the
+    steady flow force of the metering edge, k_ff = 2 Cd A_out' p_h cos 69 deg (eq. 2.13).
+    Measured: 1.724e-7 (hand) against 1.726e-7 (m/s)/Pa at 0.05 Hz; k_ff = 22.5 kN/m, 65 %
+    of the 34.6 kN/m spring, so the flow force takes a third of the spool's travel."""
+    model, state, lin = lowering
+    c = model.circuit
+    vp, x = c.valve, dict(zip(c.state_names, state.x, strict=True))
+    xs, p_head = abs(x["boom.x_spool"]), x["boom.p_head"]
+    h = 1e-5
+    slope = (vp.meter_out(xs + h) - vp.meter_out(xs - h)) / (2 * h)
+    flow_gain = vp.cd_max * slope * math.sqrt(2 * p_head / c.oil.rho)
+    k_ff = 2 * vp.cd_max * slope * p_head * math.cos(vp.jet_angle)
+    hand = flow_gain / c.cylinders["boom"].geometry.area_head * vp.pilot_area / (
+        vp.spring_rate + k_ff)
+    (gain,) = lin.frequency_response("boom.pilot", "boom.speed", [0.05])
+    assert abs(gain) == pytest.approx(hand, rel=0.02)
+    assert abs(math.degrees(math.atan2(gain.imag, gain.real))) < 2.0  # quasi-static
+
+
+def test_twin_modes_response_options(capsys):
+    argv = ["modes", "--at-s", "0.5", "--max-hz", "1", "--json",
+            "--response", "boom.pilot:boom.speed", "--freqs-hz", "0.1,1"]
+    assert main(argv) == 0
+    resp = json.loads(capsys.readouterr().out)["responses"]["boom.pilot:boom.speed"]
+    assert resp["freq_hz"] == [0.1, 1.0] and len(resp["gain_si"]) == 2
+    for bad, field in ((["--response", "boom.pilot"], "--response"),
+                       (["--response", "nope:boom.speed"], "--response"),
+                       (["--freqs-hz", "1,-2"], "--freqs-hz")):
+        assert main(["modes", "--at-s", "0.5", *bad]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and field in err
+
+
+def test_twin_modes_checks_names_before_the_run(capsys, monkeypatch):
+    import twin.cosim
+
+    def no_run(*a, **k):
+        raise AssertionError("the run started before the names were checked")
+
+    monkeypatch.setattr(twin.cosim, "simulate", no_run)
+    for bad in (["--hold", "boom.nope"], ["--response", "boom.pilot:nope"],
+                ["--hold", "boom.rate", "--response", "boom.pilot:boom.rate"]):
+        assert main(["modes", "--at-s", "0.5", *bad]) == 2
+        assert capsys.readouterr().err.count("\n") == 1

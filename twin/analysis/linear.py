@@ -32,6 +32,10 @@ constant ``-1 / Re(lambda)`` for a real one. Which states take part is told by t
 participation factors ``p_ki = |l_ki r_ki| / sum_i |l_ki r_ki|`` (right eigenvector ``r_k``,
 left ``l_k``; Perez-Arriaga, Verghese & Schweppe 1982): they do not depend on the units or
 scaling of the states.
+
+The frequency response from an input that can be varied (a pilot pressure, the shaft speed)
+to a circuit output or a state is ``H(j w) = C (j w I - A)^-1 B + D``
+(:meth:`LinearModel.frequency_response`).
 """
 
 from __future__ import annotations
@@ -51,12 +55,39 @@ RATE_STEP_RAD_S = 1e-6
 
 @dataclass(frozen=True)
 class LinearModel:
-    """``dw/dt ~ A (w - w0)`` at time ``t_s`` of a run; ``state_names`` names each entry of w."""
+    """``dw/dt ~ A dw + B du``, ``dy ~ C dw + D du`` at time ``t_s`` of a run.
+
+    ``state_names`` name the entries of w, ``input_names`` the inputs that can be varied
+    (the pilots and the shaft speed), ``output_names`` the circuit's outputs (SI units, as
+    :attr:`twin.hydraulics.circuit.Circuit.output_names`). B, C and D are empty for a model
+    built from A alone."""
 
     a: np.ndarray
     state_names: tuple[str, ...]
     t_s: float
     w0: np.ndarray
+    b: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)), repr=False)
+    input_names: tuple[str, ...] = ()
+    c: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)), repr=False)
+    d: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)), repr=False)
+    output_names: tuple[str, ...] = ()
+
+    def frequency_response(self, input_name: str, output_name: str,
+                           freqs_hz: Sequence[float]) -> np.ndarray:
+        """Complex gain ``dy/du`` (SI units of the output per SI unit of the input) at each
+        frequency: ``H(j w) = C (j w I - A)^-1 B + D``. The output is a circuit output or a
+        state of the model; KeyError names an unknown input or output."""
+        j = _index(self.input_names, input_name, "input")
+        if output_name in self.output_names:
+            i = self.output_names.index(output_name)
+            c_row, d_ij = self.c[i], self.d[i, j]
+        else:
+            c_row = np.zeros(len(self.state_names))
+            c_row[_index(self.state_names, output_name, "output")] = 1.0
+            d_ij = 0.0
+        eye = np.eye(self.a.shape[0])
+        return np.array([c_row @ np.linalg.solve(2j * math.pi * f * eye - self.a, self.b[:, j])
+                         + d_ij for f in freqs_hz])
 
     def modes(self) -> list[Mode]:
         """Every mode, slowest natural frequency first (a complex pair counted once)."""
@@ -69,8 +100,18 @@ class LinearModel:
         if unknown:
             raise KeyError(f"no state {unknown[0]!r}; states: {', '.join(self.state_names)}")
         keep = [i for i, n in enumerate(self.state_names) if n not in set(names)]
+        b = self.b[keep] if self.b.size else self.b
+        c = self.c[:, keep] if self.c.size else self.c
         return LinearModel(self.a[np.ix_(keep, keep)],
-                           tuple(self.state_names[i] for i in keep), self.t_s, self.w0[keep])
+                           tuple(self.state_names[i] for i in keep), self.t_s, self.w0[keep],
+                           b, self.input_names, c, self.d, self.output_names)
+
+
+def _index(names: Sequence[str], name: str, kind: str) -> int:
+    try:
+        return list(names).index(name)
+    except ValueError:
+        raise KeyError(f"no {kind} {name!r}; {kind}s: {', '.join(names)}") from None
 
 
 @dataclass(frozen=True)
@@ -133,6 +174,25 @@ def modes_of(a: np.ndarray, names: Sequence[str]) -> list[Mode]:
     return out
 
 
+def model_names(model: Any) -> tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...]]:
+    """Names the linear model of ``model`` (a :class:`twin.cosim.TwinModel`) will have, known
+    before any run: (states, inputs that can be varied, circuit outputs)."""
+    m, c = model.machine, model.circuit
+    joints = [n for n in m.joint_names if n not in m.passive_joints]
+    states = tuple([f"{j}.angle" for j in joints] + [f"{j}.rate" for j in joints]
+                   + list(c.state_names))
+    inputs = tuple(c.input_names[i] for i in _free_inputs(model))
+    return states, inputs, tuple(c.output_names)
+
+
+def _free_inputs(model: Any) -> list[int]:
+    """Circuit inputs that can be varied: the pilots and the shaft speed (the cylinders'
+    lengths and speeds are not inputs of the coupled model: they follow from its joints)."""
+    pilots = set(model.u_pilot.tolist())
+    return [i for i in range(len(model.circuit.input_names))
+            if i in pilots or i == model.u_shaft]
+
+
 class CoupledRates:
     """The coupled equations of the module docstring as a function of ``w = (theta,
     theta_dot, x)``, with the inputs of ``state`` frozen: ``rates(w) -> dw/dt``.
@@ -183,6 +243,13 @@ class CoupledRates:
         """Independent joints' accelerations (rad/s^2) from the constrained dynamics."""
         return self.model.machine.forward_dynamics(q, v, forces, self.tip)[self.independent]
 
+    def outputs(self, w: np.ndarray) -> np.ndarray:
+        """The circuit's outputs at w (inputs frozen but for the cylinders' lengths and
+        speeds)."""
+        q, v = self.mech_point(w)
+        x = w[2 * self.n_mech:]
+        return np.asarray(self.model._out(x, self.inputs(q, v))[0], dtype=float).copy()
+
     def __call__(self, w: np.ndarray) -> np.ndarray:
         n = self.n_mech
         x = w[2 * n:]
@@ -200,15 +267,16 @@ def linearise(model: Any, state: Any) -> LinearModel:
     x0 = w0[2 * n_th:]
     q0, v0 = rates.mech_point(w0)
     u_op = rates.inputs(q0, v0)
-    a_h, _, c_h, _ = model.circuit.linearisation(x0, u_op)
+    a_h, b_h, c_h, d_h = model.circuit.linearisation(x0, u_op)
     # columns of the mechanical coordinates: central differences of the whole composite
-    # (kinematics -> circuit inputs -> forces and xdot -> accelerations), x held
-    mech_cols = []
+    # (kinematics -> circuit inputs -> forces and xdot -> accelerations, and outputs), x held
+    mech_cols, out_cols = [], []
     for j in range(2 * n_th):
         h = THETA_STEP_RAD if j < n_th else RATE_STEP_RAD_S
         e = np.zeros_like(w0)
         e[j] = h
         mech_cols.append((rates(w0 + e) - rates(w0 - e)) / (2 * h))
+        out_cols.append((rates.outputs(w0 + e) - rates.outputs(w0 - e)) / (2 * h))
     # d accel / dF: exact from one difference per force (accel is linear in F)
     f0 = rates.forces(x0, u_op)
     a_base = rates.accel(q0, v0, f0)
@@ -219,7 +287,14 @@ def linearise(model: Any, state: Any) -> LinearModel:
     a[:, :2 * n_th] = np.column_stack(mech_cols)
     a[n_th:2 * n_th, 2 * n_th:] = d_acc_d_force @ c_h[model.force_idx, :]
     a[2 * n_th:, 2 * n_th:] = a_h
-    return LinearModel(a, rates.names, float(state.t), w0)
+    free = _free_inputs(model)
+    b = np.zeros((n, len(free)))
+    b[n_th:2 * n_th] = d_acc_d_force @ d_h[model.force_idx][:, free]
+    b[2 * n_th:] = b_h[:, free]
+    c = np.hstack([np.column_stack(out_cols), c_h])
+    return LinearModel(a, rates.names, float(state.t), w0, b,
+                       tuple(model.circuit.input_names[i] for i in free), c, d_h[:, free],
+                       tuple(model.circuit.output_names))
 
 
 def _frozen_tip_force(state: Any) -> np.ndarray:

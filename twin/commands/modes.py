@@ -1,4 +1,4 @@
-"""``twin modes [SCENARIO] --at-s T [--max-hz F] [--hold STATE] [--json]``: the twin's modes.
+"""``twin modes [SCENARIO] --at-s T [--hold STATE] [--response IN:OUT] [--json]``: modes.
 
 Runs the scenario to ``T`` seconds, linearises machine and circuit together at the state
 reached (:mod:`twin.analysis.linear`: pilots, engine speed and soil force frozen) and lists
@@ -33,6 +33,12 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--hold", action="append", default=[], metavar="STATE",
                    help="hold this state at its value (e.g. boom.x_spool: what if the spool "
                         "did not move?); repeatable")
+    p.add_argument("--response", action="append", default=[], metavar="INPUT:OUTPUT",
+                   help="also the frequency response from an input (boom.pilot, ..., "
+                        "shaft_speed) to a circuit output or state (boom.speed, p_ls, ...), "
+                        "SI units; repeatable")
+    p.add_argument("--freqs-hz", default="0.1,0.2,0.5,1,2,5,10,20,50",
+                   help="frequencies of --response (Hz, comma-separated)")
     p.add_argument("--json", action="store_true", help="print the modes as one JSON object")
 
 
@@ -46,6 +52,8 @@ def execute(args: argparse.Namespace) -> int:
     _check_positive(args.max_hz, "--max-hz", "a frequency > 0 Hz")
     if not (math.isfinite(args.share) and 0.0 < args.share <= 1.0):
         raise TwinInputError(f"share {args.share:g}", field="--share", expected="0 < share <= 1")
+    pairs = [_pair(text) for text in args.response]
+    freqs = _freqs(args.freqs_hz)
     sc = load_scenario(path)
     step_s = sc.run.macro_step_ms * 1e-3
     if not (math.isfinite(args.at_s) and step_s <= args.at_s <= sc.run.duration_s):
@@ -54,29 +62,81 @@ def execute(args: argparse.Namespace) -> int:
                                       f"run.duration_s {sc.run.duration_s:g} s")
     with held_while_building():  # a Ctrl-C here could be lost inside CasADi
         model = TwinModel.from_scenario(sc, str(path))
+    _check_names(model, args.hold, pairs)
     try:
         state, summary = simulate(model, duration=args.at_s)
     except KeyboardInterrupt:
         return 130
     if summary.status != "complete":
         return 130
-    lin = linearise(model, state)
-    try:
-        lin = lin.holding(args.hold)
-    except KeyError:
-        bad = next(n for n in args.hold if n not in lin.state_names)
-        raise TwinInputError(f"no state {bad!r}", field="--hold",
-                             expected="a state of the model (e.g. boom.x_spool, p_ls, "
-                                      "pump.alpha, boom.rate)") from None
+    lin = linearise(model, state).holding(args.hold)
     listed = [md for md in lin.modes() if md.natural_frequency_hz <= args.max_hz]
+    responses = {f"{inp}:{outp}": lin.frequency_response(inp, outp, freqs)
+                 for inp, outp in pairs}
     if args.json:
         print(jsonout.dumps({"scenario": str(path), "t_s": lin.t_s, "max_hz": args.max_hz,
                              "held_states": list(args.hold),
                              "n_states": len(lin.state_names),
-                             "modes": [_mode_json(md, args.share) for md in listed]}))
+                             "modes": [_mode_json(md, args.share) for md in listed],
+                             "responses": {k: _response_json(freqs, h)
+                                           for k, h in responses.items()}}))
     else:
         _print_table(sc.meta.name or path.name, lin.t_s, listed, args.share)
+        for key, h in responses.items():
+            _print_response(key, freqs, h)
     return 0
+
+
+def _pair(text: str) -> tuple[str, str]:
+    inp, sep, outp = text.partition(":")
+    if not (sep and inp and outp):
+        raise TwinInputError(f"{text!r}", field="--response",
+                             expected="INPUT:OUTPUT, e.g. boom.pilot:boom.speed")
+    return inp, outp
+
+
+def _freqs(text: str) -> list[float]:
+    try:
+        freqs = [float(f) for f in text.split(",")]
+    except ValueError:
+        freqs = []
+    if not freqs or not all(math.isfinite(f) and f > 0.0 for f in freqs):
+        raise TwinInputError(f"{text!r}", field="--freqs-hz",
+                             expected="comma-separated frequencies > 0 Hz, e.g. 0.5,1,2")
+    return freqs
+
+
+def _response_json(freqs: list[float], h) -> dict:
+    return {"freq_hz": freqs, "gain_si": [abs(v) for v in h],
+            "phase_deg": [math.degrees(math.atan2(v.imag, v.real)) for v in h]}
+
+
+def _print_response(key: str, freqs: list[float], h) -> None:
+    inp, outp = key.split(":")
+    print(f"frequency response {outp} / {inp} (SI units: output unit per input unit)")
+    print(f"  {'f [Hz]':>8}  {'gain':>11}  {'phase [deg]':>11}")
+    for f, v in zip(freqs, h, strict=True):
+        print(f"  {f:8.3g}  {abs(v):11.4g}  {math.degrees(math.atan2(v.imag, v.real)):11.1f}")
+
+
+def _check_names(model, hold: list[str], pairs: list[tuple[str, str]]) -> None:
+    """--hold and --response names against the model's, before the run."""
+    from twin.analysis.linear import model_names  # noqa: PLC0415
+
+    states, inputs, outputs = model_names(model)
+    for name in hold:
+        if name not in states:
+            raise TwinInputError(f"no state {name!r}", field="--hold",
+                                 expected="a state of the model (e.g. boom.x_spool, p_ls, "
+                                          "pump.alpha, boom.rate)")
+    for inp, outp in pairs:
+        if inp not in inputs:
+            raise TwinInputError(f"no input {inp!r}", field="--response",
+                                 expected=f"an input: {', '.join(inputs)}")
+        if outp not in outputs and (outp not in states or outp in hold):
+            raise TwinInputError(f"no output {outp!r}", field="--response",
+                                 expected="a circuit output or a state that is not held "
+                                          "(e.g. boom.speed, p_ls, boom.p_head)")
 
 
 def _check_positive(value: float, field: str, expected: str) -> None:
