@@ -236,3 +236,23 @@ def test_twin_modes_checks_names_before_the_run(capsys, monkeypatch):
                 ["--hold", "boom.rate", "--response", "boom.pilot:boom.rate"]):
         assert main(["modes", "--at-s", "0.5", *bad]) == 2
         assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_the_frozen_soil_force_turns_with_the_swing():
+    """Digging in sand at 4 s: the frozen tip force acts in the boom's working plane, so a
+    swing of the machine does not meet a spring the soil does not have (held fixed in the
+    world it made a 0.2 Hz swing oscillation, from r F_x)."""
+    path = bundled_path("scenarios", "dig-sand-2000rpm.toml")
+    model = TwinModel.from_scenario(load_scenario(path), str(path))
+    state, _ = simulate(model, duration=4.0)
+    assert state.tip_force is not None and abs(state.tip_force.fx) > 1e3  # it digs
+    rates = CoupledRates(model, state)
+    q = state.mech.q.copy()
+    q[rates.swing_iq] += 0.1
+    turned = rates._tip_at(q)
+    assert np.linalg.norm(turned) == pytest.approx(np.linalg.norm(rates.tip))
+    assert math.atan2(turned[1], turned[0]) - math.atan2(rates.tip[1], rates.tip[0]) \
+        == pytest.approx(0.1)
+    swing = [md for md in linearise(model, state).modes() if md.oscillatory
+             and dict(md.dominant(0.3)).keys() & {"swing.angle", "swing.rate"}]
+    assert swing == []

@@ -14,7 +14,8 @@ State of the linear model, ``w = (theta, theta_dot, x)``:
 - ``x`` - every state of the circuit (pressures Pa, spool positions m, swash angle rad, ...).
 
 Equations, with the pilot pressures, the shaft speed and the soil force frozen at their values
-in the run (open loop: the operator's correction and the engine's governor are not in it)::
+in the run (open loop: the operator's correction and the engine's governor are not in it; the
+soil force turns with the swing and carries no stiffness or damping of the soil)::
 
     d theta/dt     = theta_dot
     d theta_dot/dt = a(theta, theta_dot, F(x, L, L_dot))     constrained dynamics (Pinocchio)
@@ -208,6 +209,7 @@ class CoupledRates:
         self.u0 = np.array(state.u, dtype=float)
         self.u0[model.u_shaft] = state.omega.omega_rad_s
         self.tip = None if state.contact is None else _frozen_tip_force(state)
+        self.swing_iq = m.q_index(m.swing_joint)
         joints = [m.joint_names[i] for i in self.independent]
         self.names = tuple([f"{j}.angle" for j in joints] + [f"{j}.rate" for j in joints]
                            + list(model.circuit.state_names))
@@ -241,7 +243,20 @@ class CoupledRates:
 
     def accel(self, q: np.ndarray, v: np.ndarray, forces: np.ndarray) -> np.ndarray:
         """Independent joints' accelerations (rad/s^2) from the constrained dynamics."""
-        return self.model.machine.forward_dynamics(q, v, forces, self.tip)[self.independent]
+        return self.model.machine.forward_dynamics(q, v, forces, self._tip_at(q))[
+            self.independent]
+
+    def _tip_at(self, q: np.ndarray) -> np.ndarray | None:
+        """The frozen tip force turned with the swing: soil and payload act in the
+        working plane of the boom. Held fixed in the world instead, a swing of the machine
+        would put the digging force at a lever about the swing axis, a stiffness (r F_x)
+        that no soil has."""
+        if self.tip is None:
+            return None
+        turn = q[self.swing_iq] - self.state.mech.q[self.swing_iq]
+        c, s = math.cos(turn), math.sin(turn)
+        fx, fy, fz = self.tip
+        return np.array([c * fx - s * fy, s * fx + c * fy, fz])
 
     def outputs(self, w: np.ndarray) -> np.ndarray:
         """The circuit's outputs at w (inputs frozen but for the cylinders' lengths and
