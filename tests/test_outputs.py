@@ -1,5 +1,6 @@
 """twin.outputs: output paths checked before the work, files written whole or not at all."""
 
+import errno
 import os
 
 import pytest
@@ -39,11 +40,11 @@ def test_existing_output_needs_force_and_suffix_is_checked(tmp_path):
 def test_written_atomically_keeps_the_old_file_on_failure(tmp_path):
     out = tmp_path / "out.json"
     out.write_text("old")
-    with pytest.raises(RuntimeError), written_atomically(out) as part:
+    with pytest.raises(RuntimeError), written_atomically(out, replace=True) as part:
         part.write_text("half")
         raise RuntimeError
     assert out.read_text() == "old" and not part_path(out).exists()
-    with written_atomically(out) as part:
+    with written_atomically(out, replace=True) as part:
         part.write_text("new")
     assert out.read_text() == "new" and not part_path(out).exists()
 
@@ -55,7 +56,7 @@ def test_a_directory_at_the_temporary_name_is_refused_and_kept(tmp_path):
     part_path(out).mkdir()
     with pytest.raises(TwinInputError, match="temporary file"):
         check_output(out, field="-o", force=False, suffix=".mcap")
-    with pytest.raises(IsADirectoryError), written_atomically(out) as part:
+    with pytest.raises(IsADirectoryError), written_atomically(out, replace=True) as part:
         part.write_bytes(b"x")  # the writer's own error, not one from the clean-up
     assert part_path(out).is_dir() and not out.exists()
 
@@ -63,3 +64,55 @@ def test_a_directory_at_the_temporary_name_is_refused_and_kept(tmp_path):
 def test_a_name_that_is_only_the_extension_is_refused_clearly(tmp_path):
     with pytest.raises(TwinInputError, match="has no name before its extension"):
         check_output(tmp_path / ".mcap", field="-o", force=False, suffix=".mcap")
+
+
+def test_a_file_that_appears_meanwhile_is_not_replaced_and_the_result_is_kept(tmp_path):
+    """The output was checked absent, then another process wrote it while the command ran:
+    os.replace replaced it silently without --force. Now both are kept, in one line."""
+    out = tmp_path / "out.mcap"
+    with pytest.raises(TwinInputError) as err, written_atomically(out, replace=False) as part:
+        part.write_bytes(b"our result")
+        out.write_bytes(b"another process's file")
+    assert out.read_bytes() == b"another process's file"
+    kept = tmp_path / "out.new.mcap"
+    assert kept.read_bytes() == b"our result"
+    assert str(err.value) == (f"{out}: a file appeared here while the command ran: not "
+                              f"replaced; the result is in {kept} (expected --force to "
+                              f"replace it, or another output name)")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.mcap", "out.new.mcap"]
+
+
+def test_when_the_kept_name_is_taken_too_the_result_stays_at_its_temporary_name(tmp_path):
+    out = tmp_path / "out.mcap"
+    (tmp_path / "out.new.mcap").write_bytes(b"an earlier kept result")
+    with pytest.raises(TwinInputError, match="the result is in .*out.mcap.[0-9]+.part"), \
+            written_atomically(out, replace=False) as part:
+        part.write_bytes(b"our result")
+        out.write_bytes(b"another process's file")
+    assert part.read_bytes() == b"our result"
+    assert (tmp_path / "out.new.mcap").read_bytes() == b"an earlier kept result"
+    assert out.read_bytes() == b"another process's file"
+
+
+def test_without_hard_links_a_check_before_the_rename_still_refuses(tmp_path, monkeypatch):
+    def no_links(src, dst):
+        raise OSError(errno.EPERM, "Operation not permitted")
+
+    monkeypatch.setattr(os, "link", no_links)
+    out = tmp_path / "out.json"
+    with written_atomically(out, replace=False) as part:
+        part.write_text("new")
+    assert out.read_text() == "new"
+    with pytest.raises(TwinInputError, match="appeared"), \
+            written_atomically(tmp_path / "b.json", replace=False) as part:
+        part.write_text("ours")
+        (tmp_path / "b.json").write_text("theirs")
+    assert (tmp_path / "b.json").read_text() == "theirs"
+    assert (tmp_path / "b.new.json").read_text() == "ours"
+
+
+def test_the_temporary_name_is_a_visible_sibling_unique_to_the_process(tmp_path):
+    """Two runs writing the same -o shared OUT.part and wrote into one file."""
+    out = tmp_path / "run.mcap"
+    assert part_path(out).parent == tmp_path
+    assert part_path(out).name == f"run.mcap.{os.getpid()}.part"

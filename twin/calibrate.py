@@ -521,7 +521,7 @@ def write_parameter_sets(result: CalibrationResult, pump: PumpParams, valve: Val
                          force: bool = False, date: str | None = None) -> list[Path]:
     """Write the calibrated parameter sets (:func:`output_targets`); returns the files.
 
-    Each file is written beside its target as ``<name>.part`` and checked by loading it;
+    Each file is written beside its target as ``<name>.<pid>.part`` and checked by loading it;
     only when all are written and loaded are they renamed, so an error while writing leaves
     every target as it was (a rename itself failing after the first one would not).
     ``protect``: paths that must not be overwritten (the inputs); an existing file is
@@ -535,7 +535,7 @@ def write_parameter_sets(result: CalibrationResult, pump: PumpParams, valve: Val
     loaders = {"pump": load_pump, "valve": load_dpx100}
     with ExitStack() as renames:  # all files renamed at the end, or none
         for set_name, target in targets.items():
-            tmp = renames.enter_context(written_atomically(target))
+            tmp = renames.enter_context(written_atomically(target, replace=force))
             try:
                 tmp.write_text(rewrite_parameters(texts[set_name], fitted, log_name, date,
                                                   set_name))

@@ -4,10 +4,17 @@ name and renamed when complete.
 Why: a command that fails (a bad value, Ctrl-C, a full disk) must never lose a file the
 user already had, and the checks come first so that a long computation is not thrown away
 at its end because the output path was wrong.
+
+The temporary name is ``OUT.<pid>.part``, beside ``OUT``: two commands writing the same
+output at once do not write into one file. Without ``--force`` the final rename does not
+replace a file that appeared at ``OUT`` while the command ran (another process wrote it):
+the result is then kept beside it (``r.mcap``: ``r.new.mcap``), and the command ends with one
+line naming both.
 """
 
 from __future__ import annotations
 
+import errno
 import os
 from collections.abc import Iterable, Iterator, Mapping
 from contextlib import contextmanager
@@ -15,8 +22,11 @@ from pathlib import Path
 
 from twin.errors import TwinInputError
 
-#: what a file being written is called until it is complete
+#: what a file being written is called until it is complete (after the process id)
 PART_SUFFIX = ".part"
+#: os.link errors that mean "this file system has no hard links", not "the target exists"
+_NO_HARD_LINKS = {errno.EPERM, errno.ENOTSUP, errno.EOPNOTSUPP, errno.ENOSYS, errno.EXDEV,
+                  errno.EMLINK}
 
 
 def check_output(out: Path, *, field: str | None, force: bool, suffix: str | None = None,
@@ -64,21 +74,73 @@ def _same_file(a: Path, b: Path) -> bool:
 
 
 def part_path(out: Path) -> Path:
-    """The temporary name of ``out`` while it is written (beside it: the rename is atomic)."""
-    return out.with_name(out.name + PART_SUFFIX)
+    """The temporary name of ``out`` while this process writes it: beside it (the rename is
+    atomic) and visible, with the process id (two runs onto one ``-o`` do not share it)."""
+    return out.with_name(f"{out.name}.{os.getpid()}{PART_SUFFIX}")
+
+
+def kept_path(out: Path) -> Path:
+    """Where a result goes when a file appeared at ``out`` while it was made."""
+    return out.with_name(f"{out.stem}.new{out.suffix}")
 
 
 @contextmanager
-def written_atomically(out: Path) -> Iterator[Path]:
-    """Yield the temporary path to write; on success it replaces ``out``, on any failure
-    it is removed and ``out`` is untouched."""
+def written_atomically(out: Path, *, replace: bool) -> Iterator[Path]:
+    """Yield the temporary path to write; on success it becomes ``out``, on any failure
+    it is removed and ``out`` is untouched.
+
+    ``replace`` (``--force``): an existing ``out`` is replaced. Without it, a file that
+    appeared at ``out`` after :func:`check_output` is left alone, the result is kept at
+    :func:`kept_path` (or the temporary name) and a :class:`TwinInputError` names both."""
     part = part_path(out)
+    kept = None
     try:
         yield part
         try:
-            os.replace(part, out)
+            if replace:
+                os.replace(part, out)
+            elif not _put_if_absent(part, out):
+                kept = _keep(part, out)
+                raise _appeared(out, kept)
         except OSError as exc:  # e.g. ``out`` became a directory while we worked
             raise TwinInputError(f"cannot write ({exc.strerror})", file=out) from None
     finally:
-        if not part.is_dir():  # never remove what the user made there
+        if kept != part and not part.is_dir():  # never remove what the user made there
             part.unlink(missing_ok=True)
+
+
+def _put_if_absent(part: Path, target: Path) -> bool:
+    """Rename ``part`` to ``target`` unless something is there; False if something was.
+
+    A hard link fails atomically when the target exists; where the file system has none,
+    a check just before ``os.replace`` narrows the window to microseconds."""
+    try:
+        os.link(part, target)
+    except FileExistsError:
+        return False
+    except OSError as exc:
+        if exc.errno not in _NO_HARD_LINKS:
+            raise
+        if os.path.lexists(target):
+            return False
+        os.replace(part, target)
+        return True
+    part.unlink()
+    return True
+
+
+def _keep(part: Path, out: Path) -> Path:
+    """Put the result at :func:`kept_path` if nothing is there; where it is now (else it
+    stays at ``part``)."""
+    try:
+        if _put_if_absent(part, kept_path(out)):
+            return kept_path(out)
+    except OSError:
+        pass
+    return part
+
+
+def _appeared(out: Path, kept: Path) -> TwinInputError:
+    return TwinInputError(f"a file appeared here while the command ran: not replaced; the "
+                          f"result is in {kept}", file=out,
+                          expected="--force to replace it, or another output name")

@@ -26,7 +26,7 @@ def test_run_writes_a_log_and_a_json_summary(tmp_path, capsys):
     t, _, unit = log.channel("/pump", "p_s_pa")
     assert unit == "Pa" and len(t) == 301  # 1 kHz log over 0.3 s, t = 0 included
     assert "scenario.toml" in log.attachments
-    assert not (tmp_path / "run.mcap.part").exists()
+    assert not list(tmp_path.glob("*.part"))
 
 
 def _bad(tmp_path, text_from, old, new):
@@ -81,7 +81,7 @@ def test_a_diverging_run_stops_with_a_message_and_keeps_its_log(tmp_path, capsys
     assert log.run_end["status"].startswith("failed")
     t, p, _ = log.channel("/pump", "p_s_pa")
     assert len(t) > 100 and t[-1] < 13.0
-    assert not (tmp_path / "run.mcap.part").exists()
+    assert not list(tmp_path.glob("*.part"))
 
 
 def _stop_at_step(monkeypatch, n: int, error: BaseException) -> None:
@@ -114,7 +114,7 @@ def test_a_crash_marks_the_log_failed_and_keeps_the_older_log(tmp_path, monkeypa
     assert out.read_bytes() == b"an older log"
     assert _status(tmp_path / "run.failed.mcap") == "failed: FloatingPointError: injected at " \
                                                     "step 150"
-    assert not (tmp_path / "run.mcap.part").exists()
+    assert not list(tmp_path.glob("*.part"))
 
 
 def test_ctrl_c_keeps_the_older_log_and_the_stopped_one_beside_it(tmp_path, monkeypatch,
@@ -179,7 +179,7 @@ def test_output_onto_a_folder_is_refused_before_the_run(tmp_path, monkeypatch, c
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and f"{folder}: -o: is a directory" in err
     assert folder.is_dir() and not any(folder.iterdir())
-    assert not (tmp_path / "d.mcap.part").exists()
+    assert not list(tmp_path.glob("*.part"))
 
 
 @pytest.mark.parametrize("name", ["k.failed.mcap", "k.interrupted.mcap"])
@@ -302,4 +302,4 @@ def test_a_second_ctrl_c_while_the_log_closes_leaves_a_whole_log(tmp_path, monke
     out = tmp_path / "run.mcap"
     assert main(["run", str(TABLE), "-o", str(out), "--duration-s", "0.1"]) == 130
     assert _status(tmp_path / "run.interrupted.mcap") == "interrupted"  # whole: no --recover
-    assert not out.exists() and not (tmp_path / "run.mcap.part").exists()
+    assert not out.exists() and not list(tmp_path.glob("*.part"))

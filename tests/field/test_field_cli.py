@@ -160,3 +160,27 @@ def test_missing_file_and_bad_mapping(tmp_path, capsys):
     assert main(["import", str(src), "--mapping", str(bad_map)]) == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and "not a TOML file" in lines[0]
+
+
+def test_an_output_written_by_another_process_meanwhile_is_kept(tmp_path, capsys, monkeypatch):
+    """-o was checked absent, another process wrote it during the import: it was replaced
+    without --force. Now exit 2, one line, and both files are kept."""
+    from twin.io import field
+
+    real_write = field.write_field_mcap
+    src = tmp_path / "field.csv"
+    src.write_text(GOOD)
+    out = tmp_path / "f.mcap"
+
+    def write_while_another_writes_out(log, path, **kwargs):
+        out.write_bytes(b"another process's log")
+        return real_write(log, path, **kwargs)
+
+    monkeypatch.setattr(field, "write_field_mcap", write_while_another_writes_out)
+    assert main(["import", str(src), "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    kept = tmp_path / "f.new.mcap"
+    assert len(err) == 1 and f"{out}: a file appeared here" in err[0] and str(kept) in err[0]
+    assert out.read_bytes() == b"another process's log"
+    assert main(["import", str(kept)]) == 0  # our result, whole
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f.mcap", "f.new.mcap", "field.csv"]

@@ -228,7 +228,7 @@ def test_default_output_is_not_replaced_without_force(tmp_path, capsys, monkeypa
     assert default.read_bytes() == b"an earlier replay"
     assert main(["replay", str(field), "--force"]) == 0
     assert RunLog.open(default).complete
-    assert not (tmp_path / "short.replay.mcap.part").exists()
+    assert not list(tmp_path.glob("*.part"))
 
 
 @pytest.mark.parametrize("rpm", ["nan", "0", "-1500", "inf", "599", "3001"])
@@ -268,16 +268,16 @@ def test_output_is_written_whole_or_not_at_all(tmp_path):
 
     out = tmp_path / "run.mcap"
     out.write_bytes(b"old")
-    with pytest.raises(RuntimeError), replacing(out) as tmp:
+    with pytest.raises(RuntimeError), replacing(out, replace=True) as tmp:
         tmp.write_bytes(b"half")
         raise RuntimeError("the replay failed")
     assert out.read_bytes() == b"old" and not part_path(out).exists()
-    with replacing(out) as tmp:
+    with replacing(out, replace=True) as tmp:
         tmp.write_bytes(b"new")
     assert out.read_bytes() == b"new"
     later = tmp_path / "later.mcap"
     with pytest.raises(TwinInputError, match="later.mcap: cannot write"), \
-            replacing(later) as tmp:
+            replacing(later, replace=True) as tmp:
         tmp.write_bytes(b"new")
         later.mkdir()
     assert not part_path(later).exists()

@@ -95,7 +95,7 @@ def write_report(comparison: Comparison, out_dir: str | Path, *, measured_label:
             channel_png(comparison, name, png, measured_label=measured_label,
                         twin_label=twin_label)
         page = _page(comparison, list(pngs.values()), measured_label, twin_label, import_lines)
-        with written_atomically(index) as part:
+        with written_atomically(index, replace=False) as part:  # checked absent
             part.write_text(page, encoding="utf-8")
     except BaseException:
         _remove(written, made)

@@ -45,7 +45,7 @@ def execute(args: argparse.Namespace) -> int:
         if args.mapping:
             attachments[Path(args.mapping).name] = ("application/toml",
                                                     Path(args.mapping).read_bytes())
-        with written_atomically(out) as part:
+        with written_atomically(out, replace=args.force) as part:
             written = write_field_mcap(log, part, attachments=attachments)
     if args.json:
         report = log.report.to_dict()

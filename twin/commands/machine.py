@@ -116,7 +116,7 @@ def _demo_fall(machine, args: argparse.Namespace) -> int:
     from twin.mechanics.passive import passive_fall
 
     result = passive_fall(machine, duration=args.duration, dt=args.dt)
-    with written_atomically(args.demo_fall) as part:
+    with written_atomically(args.demo_fall, replace=args.force) as part:
         try:
             part.write_text(jsonout.dumps(result.to_json()))
         except OSError as exc:

@@ -75,7 +75,7 @@ def execute(args: argparse.Namespace) -> int:
     base = Path(args.scenario).parent if args.scenario else None
     pump, valve = rp.pump_and_valve(scenario, base, args.pump, args.valve)
     log = read_field_log(field, args.mapping)
-    with written_atomically(out) as tmp:
+    with written_atomically(out, replace=args.force) as tmp:
         if args.mode == "full":
             result = rp.replay(log, mode="full", scenario=scenario, scenario_file=args.scenario,
                                soil=args.soil, log_rate_hz=args.log_rate,

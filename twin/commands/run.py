@@ -1,7 +1,7 @@
 """``twin run [SCENARIO] [-o RUN.mcap] [--json]``: run a scenario, log it, print a summary.
 
 Without a scenario it runs the bundled default dig cycle. The log is written to
-``RUN.mcap.part`` and renamed when the run ends: to ``RUN.mcap`` only if the run completed,
+``RUN.mcap.<pid>.part`` and renamed when the run ends: to ``RUN.mcap`` only if the run completed,
 so an existing log is never replaced by a run that did not. A run that diverged or crashed
 keeps what it logged in ``RUN.failed.mcap`` (status ``failed: ...``), a stopped one (Ctrl-C,
 SIGTERM) in ``RUN.interrupted.mcap`` (status ``interrupted``, exit 130).
@@ -157,7 +157,7 @@ def _status_of(exc: BaseException) -> str:
 def _put_log(recorder: RunRecorder | None, out: Path | None, status: str) -> Path | None:
     """Close the log with ``status`` and rename it: onto ``out`` only if the run completed,
     else to :func:`_unfinished_log_path` (an earlier unfinished log there is replaced). If
-    that rename fails, the log stays at ``RUN.mcap.part``. Returns where it is."""
+    that rename fails, the log stays at ``RUN.mcap.<pid>.part``. Returns where it is."""
     if recorder is None or out is None:
         return None
     with ignored_while_closing():

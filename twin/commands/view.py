@@ -69,7 +69,8 @@ def execute(args: argparse.Namespace) -> int:
     field = load_field(args.field) if args.field is not None else None
     start = time.perf_counter()
     try:
-        contents = write_rrd(log, out, field=field, rate_3d_hz=args.rate_3d)
+        contents = write_rrd(log, out, field=field, rate_3d_hz=args.rate_3d,
+                             replace=args.force)
     except BaseException:
         if spawn and args.rrd is None:  # our temporary file: no half-written leftovers
             out.unlink(missing_ok=True)

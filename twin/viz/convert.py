@@ -43,10 +43,13 @@ def recording_id(log: RunLog) -> str:
 
 
 def write_rrd(log: RunLog, out: Path, *, field: FieldLog | None = None,
-              rate_3d_hz: float = DEFAULT_RATE_3D_HZ) -> RecordingContents:
+              rate_3d_hz: float = DEFAULT_RATE_3D_HZ, replace: bool = True
+              ) -> RecordingContents:
     """Write the recording of ``log`` (and of measured ``field`` channels) to ``out``.
 
-    The file appears only when complete (written next to it, then renamed)."""
+    The file appears only when complete (written next to it, then renamed); an existing
+    ``out`` is replaced unless ``replace`` is False (``twin view`` without --force: see
+    :func:`twin.outputs.written_atomically`)."""
     series = log.load(transforms=True)
     plan = plan_series(log.topics)
     overlays = match_field(plan, field) if field is not None else []
@@ -57,7 +60,7 @@ def write_rrd(log: RunLog, out: Path, *, field: FieldLog | None = None,
                                 machine_name=machine_title(cylinder_pressure_max(series)))
     contents = RecordingContents()
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(log))
-    with written_atomically(out) as part:
+    with written_atomically(out, replace=replace) as part:
         try:
             rec.save(part, default_blueprint=blueprint)
             rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
