@@ -303,3 +303,15 @@ def test_a_second_ctrl_c_while_the_log_closes_leaves_a_whole_log(tmp_path, monke
     assert main(["run", str(TABLE), "-o", str(out), "--duration-s", "0.1"]) == 130
     assert _status(tmp_path / "run.interrupted.mcap") == "interrupted"  # whole: no --recover
     assert not out.exists() and not list(tmp_path.glob("*.part"))
+
+
+def test_a_run_leaves_another_runs_temporary_log_alone(tmp_path):
+    """Two runs onto one -o wrote the same RUN.mcap.part and corrupted each other: the
+    temporary name is per process now (RUN.mcap.<pid>.part)."""
+    out = tmp_path / "run.mcap"
+    others = [tmp_path / "run.mcap.part", tmp_path / "run.mcap.1.part"]  # old name, pid 1
+    for other in others:
+        other.write_bytes(b"another run, still writing")
+    assert main(["run", str(TABLE), "-o", str(out), "--duration-s", "0.05", "--quiet"]) == 0
+    assert _status(out) == "complete"
+    assert all(o.read_bytes() == b"another run, still writing" for o in others)
