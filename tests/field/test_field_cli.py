@@ -184,3 +184,19 @@ def test_an_output_written_by_another_process_meanwhile_is_kept(tmp_path, capsys
     assert out.read_bytes() == b"another process's log"
     assert main(["import", str(kept)]) == 0  # our result, whole
     assert sorted(p.name for p in tmp_path.iterdir()) == ["f.mcap", "f.new.mcap", "field.csv"]
+
+
+@pytest.mark.parametrize("command", [["import", "FAKE"], ["compare", "FAKE", "GOOD"],
+                                     ["compare", "GOOD", "FAKE"], ["replay", "FAKE"]])
+def test_a_file_named_mcap_that_is_not_mcap_is_refused(tmp_path, capsys, command):
+    """A CSV saved as .mcap was read as CSV by compare, import and replay: it is refused,
+    naming the file and the MCAP magic expected."""
+    fake = tmp_path / "field.mcap"
+    fake.write_text(GOOD)
+    good = tmp_path / "good.csv"
+    good.write_text(GOOD)
+    assert main([{"FAKE": str(fake), "GOOD": str(good)}.get(a, a) for a in command]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{fake}: not an MCAP file" in err[0], err
+    assert "MCAP0" in err[0]
+    assert fake.read_text() == GOOD

@@ -524,12 +524,22 @@ def read_field_log(path: str | Path, mapping: str | Path | Mapping | None = None
     if not data.strip():
         raise TwinInputError("empty file", file=where, expected="a CSV or MCAP field log")
     if not data.startswith(MCAP_MAGIC):
+        _refuse_mcap_name_without_magic(path)
         return _build(where, _read_csv_table(where, _decode_text(where, data), mapping),
                       mapping)
     table, metadata = _read_mcap_table(where, data)
     if mapping is not None or FIELD_META + "channels" not in metadata:
         return _build(where, table, mapping)
     return _restore_field_log(where, table, metadata)
+
+
+def _refuse_mcap_name_without_magic(path: Path) -> None:
+    """A ``.mcap`` name on a file that is not MCAP (a CSV renamed, a broken copy): reading
+    it as CSV would import whatever parses, or fail on a column, far from the cause."""
+    if path.suffix.lower() == ".mcap":
+        raise TwinInputError("not an MCAP file (no MCAP magic at the start)", file=path,
+                             expected=f"an MCAP file, starting with {MCAP_MAGIC!r}; a CSV "
+                                      "log named .csv")
 
 
 def _restore_field_log(where: str, table: _Table, metadata: dict[str, str]) -> FieldLog:
