@@ -44,6 +44,7 @@ import json
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -598,13 +599,17 @@ def default_scenario(engine_rpm: float, soil: str, duration_s: float) -> Any:
 def replay_full(log: FieldLog, *, scenario: Any = None, scenario_file: str | None = None,
                 soil: str | None = None, log_rate_hz: float = 1000.0,
                 engine_rpm: float | None = None, out: str | Path | None = None,
-                field_path: str | Path | None = None) -> ReplayResult:
+                field_path: str | Path | None = None,
+                build_guard: Callable[[], AbstractContextManager[Any]] = nullcontext
+                ) -> ReplayResult:
     """The coupled machine driven by the log's pilot pressures and engine speed.
 
     With ``out`` the run is written there while it goes, by the co-simulation's recorder
     (:class:`twin.io.sim_log.RunRecorder`: every standard topic, ``/tf``, attachments),
     on the field log's clock, with the field log ``field_path`` attached; the result then
     holds no topics. Without, the main topics are kept in memory (``result.topics``).
+    ``build_guard``: the context the CasADi model is built in (the CLI passes
+    :func:`twin.commands.interrupts.held_while_building`: a Ctrl-C there could be lost).
     """
     from twin import cosim
     from twin.prime_mover import PrimeMoverState
@@ -620,7 +625,8 @@ def replay_full(log: FieldLog, *, scenario: Any = None, scenario_file: str | Non
         if soil is not None:
             updates["soil"] = scenario.soil.model_copy(update={"type": soil})
         scenario = scenario.model_copy(update=updates)
-    model = cosim.TwinModel.from_scenario(scenario, scenario_file)
+    with build_guard():
+        model = cosim.TwinModel.from_scenario(scenario, scenario_file)
     model.operator = PilotReplayOperator(model.functions, inputs, model.pilot_full)
     model.engine = None  # the measured speed drives the shaft
     model.engine_speed = speed0

@@ -77,9 +77,10 @@ def execute(args: argparse.Namespace) -> int:
     log = read_field_log(field, args.mapping)
     with written_atomically(out, replace=args.force) as tmp:
         if args.mode == "full":
-            result = rp.replay(log, mode="full", scenario=scenario, scenario_file=args.scenario,
-                               soil=args.soil, log_rate_hz=args.log_rate,
-                               engine_rpm=args.engine_rpm, out=tmp, field_path=field)
+            result = rp.replay_full(log, scenario=scenario, scenario_file=args.scenario,
+                                    soil=args.soil, log_rate_hz=args.log_rate,
+                                    engine_rpm=args.engine_rpm, out=tmp, field_path=field,
+                                    build_guard=held_while_building)
         else:
             with held_while_building():  # a Ctrl-C here could be lost inside CasADi
                 model = rp.HydraulicReplayModel(pump, valve,
