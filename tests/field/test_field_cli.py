@@ -3,6 +3,7 @@
 import json
 import os
 
+import numpy as np
 import pytest
 from mcap.reader import make_reader
 
@@ -200,3 +201,46 @@ def test_a_file_named_mcap_that_is_not_mcap_is_refused(tmp_path, capsys, command
     assert len(err) == 1 and f"{fake}: not an MCAP file" in err[0], err
     assert "MCAP0" in err[0]
     assert fake.read_text() == GOOD
+
+
+def test_a_twin_run_log_imports_as_a_field_log(tmp_path, capsys):
+    """twin import RUN.mcap failed on 'fill_ratio' (no unit), and fill_m3/fill_ratio were
+    both channel 'fill'; its fields were read by name (p_s_pa: p_s). The canonical channels
+    are now taken through the channel table's run fields, in SI, and round-trip."""
+    from twin.io.field import read_field_log
+    from twin.io.reader import RunLog
+    from twin.io.synthetic import write_synthetic_run
+
+    run = tmp_path / "run.mcap"
+    write_synthetic_run(run, duration_s=0.5, rate_hz=100.0)
+    out = tmp_path / "f.mcap"
+    assert main(["import", str(run), "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "note: a twin run log" in text and "issues: none" in text
+    t, p_s, unit = RunLog.open(run).channel("/pump", "p_s_pa")
+    for path in (run, out):  # the run log read directly, and its import read back
+        log = read_field_log(path)
+        assert log.simulated and "fill" not in log.names
+        assert {"p_pump", "swash", "engine_speed", "pilot_bucket_a", "x_boom"} <= set(log.names)
+        np.testing.assert_allclose(log.time, t, atol=1e-9)
+        np.testing.assert_array_equal(log.values("p_pump"), p_s)
+        assert log.unit("p_pump") == unit == "Pa"
+
+
+def test_a_plateau_in_a_run_log_is_not_clipping(tmp_path):
+    """Read as a field log, a simulated pilot pressure held at its top was flagged as a
+    clipped sensor and left out of comparisons; a run log has no sensor rails."""
+    from twin.io import topics
+    from twin.io.field import read_field_log
+    from twin.io.log import RunLogWriter
+
+    spec = topics.operator_topic(["bucket"])
+    path = tmp_path / "run.mcap"
+    with RunLogWriter(path, topics={topics.OPERATOR: spec}) as log:
+        for i in range(40):
+            pilot = min(i, 10) * 1.5e5  # rises, then holds at 15 bar
+            log.write(topics.OPERATOR, i * 0.01,
+                      [pilot if n == "p_pilot_bucket_a_pa" else 0.0 for n in spec.names])
+    field = read_field_log(path)
+    assert field.values("pilot_bucket_a")[-1] == 1.5e6
+    assert not field.suspect["pilot_bucket_a"].any() and not field.report.of("clipped")

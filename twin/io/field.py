@@ -40,6 +40,10 @@ clipped samples stay in the data but are flagged (:meth:`FieldLog.valid` is Fals
 them), so that comparisons leave them out. Gaps stay gaps: :attr:`FieldLog.max_interval`
 tells consumers not to interpolate across them.
 
+A twin run log (MCAP without ``/field/`` topics) is read through the channel table: each
+canonical channel from its ``run`` field, in the log's own unit, the other fields left out,
+and no clipping check (simulated channels have no sensor rails; ``FieldLog.simulated``).
+
 Channels are stored in SI (:class:`twin.results.TimeSeries`), under canonical names
 (``p_pump``, ``swash``, ``engine_speed``, ``pilot_bucket_a``...; the table is
 ``twin/data/field_channels.toml``). The raw column names and units are kept.
@@ -255,7 +259,8 @@ class FieldLog:
 
     ``series`` holds every channel on one time base (s); ``suspect`` flags samples that
     must not be trusted (clipped); ``raw_columns``/``raw_units`` keep what the file said;
-    ``rows`` the row number of every sample (as in the report), to name a row in errors.
+    ``rows`` the row number of every sample (as in the report), to name a row in errors;
+    ``simulated`` True for the channels of a twin run log (no sensors: no clipping check).
     """
 
     source: str
@@ -266,6 +271,7 @@ class FieldLog:
     report: ImportReport
     gaps: list[tuple[float, float]] = field(default_factory=list)  # (t_before, t_after), s
     rows: np.ndarray | None = None
+    simulated: bool = False
 
     @property
     def time(self) -> np.ndarray:
@@ -494,6 +500,9 @@ class _Table:
     values: list[np.ndarray]
     rows: np.ndarray  # row number of each sample
     report: ImportReport
+    #: True for a twin run log: simulated channels have no sensor rails (a plateau of a
+    #: pilot pressure is not clipping)
+    simulated: bool = False
 
 
 @dataclass(frozen=True)
@@ -559,6 +568,7 @@ def _restore_field_log(where: str, table: _Table, metadata: dict[str, str]) -> F
     table.headers = [table.headers[i] for i in order]
     table.values = [table.values[i] for i in order]
     table.values[0] = table.values[0] + origin
+    table.simulated = metadata.get(FIELD_META + "simulated") == "true"
     log = _build(where, table, Mapping(where, columns))
     for name, c in channels.items():
         log.raw_columns[name], log.raw_units[name] = c["raw_column"], c["raw_unit"]
@@ -670,14 +680,16 @@ def _parse_cells(texts: list[str], decimal: str, rows: np.ndarray, header: str,
 def _read_mcap_table(where: str, data: bytes) -> tuple[_Table, dict[str, str]]:
     """An MCAP field log: every numeric field of every topic is a column (log time = time).
 
-    Topics written by ``twin import`` (``/field/...``) are read alone when present. Message
+    Topics written by ``twin import`` (``/field/...``) are read alone when present; of a
+    twin run log, the channels of the channel table (:func:`_run_log_topics`). Message
     fields follow the column-name rules (``p_pump_bar``, ``p_pump_pa``); a field name seen
     on two topics becomes ``<topic>/<field>``. Protobuf and JSON messages are read.
     Returns the table and the ``twin`` metadata record (empty if none).
     """
+    run_log = False
     twin_log = _read_twin_log(where)
     if twin_log is not None:
-        topics, metadata = twin_log
+        topics, metadata, run_log = twin_log
     else:
         try:
             topics, metadata = _read_mcap(data)
@@ -690,6 +702,10 @@ def _read_mcap_table(where: str, data: bytes) -> tuple[_Table, dict[str, str]]:
         raise TwinInputError("MCAP file without numeric messages", file=where,
                              expected="topics whose messages carry fields like p_pump_bar")
     report = ImportReport(source=where)
+    if run_log:
+        report.notes.append("a twin run log: its channels taken from the run-log fields "
+                            "named in twin/data/field_channels.toml (run = ...), other "
+                            "fields left out, no clipping check (simulated: no sensor rails)")
     times = np.unique(np.concatenate([tt for tt, _ in topics.values()]))
     seen: dict[str, int] = {}
     for _, fields in topics.values():
@@ -707,27 +723,54 @@ def _read_mcap_table(where: str, data: bytes) -> tuple[_Table, dict[str, str]]:
         report.notes.append("topics with different sample times merged on the union of "
                             "their times (a topic without a sample at a time gives NaN)")
     report.rows_read = int(times.size)
-    return _Table(headers, columns, np.arange(1, times.size + 1), report), metadata.get(
-        "twin", {})
+    table = _Table(headers, columns, np.arange(1, times.size + 1), report,
+                   simulated=run_log)
+    return table, metadata.get("twin", {})
 
 
-def _read_twin_log(where: str) -> tuple[dict[str, tuple[np.ndarray, dict[str, np.ndarray]]],
-                                         dict[str, dict[str, str]]] | None:
-    """A log written by twin (run-log writer), read with :class:`twin.io.reader.RunLog`;
-    None if it is not one (then the generic reader tries)."""
+_Topics = dict[str, tuple[np.ndarray, dict[str, np.ndarray]]]
+
+
+def _read_twin_log(where: str) -> tuple[_Topics, dict[str, dict[str, str]], bool] | None:
+    """A log written by twin (run-log writer), read with :class:`twin.io.reader.RunLog`,
+    and whether it was read as a run log (:func:`_run_log_topics`); None if it is not
+    one (then the generic reader tries)."""
     from twin.io.reader import RunLog
 
     try:
         log = RunLog.open(where)
     except TwinInputError:
         return None
-    wanted = [t for t in log.topics if t.startswith(FIELD_TOPIC_PREFIX)] or list(log.topics)
+    field_topics = [t for t in log.topics if t.startswith(FIELD_TOPIC_PREFIX)]
+    if not field_topics:  # a run log: its fields are named by topic, not by channel
+        topics = _run_log_topics(log)
+        if topics:
+            return topics, log.metadata_records, True
     topics = {}
-    for topic, series in log.load(wanted).items():
+    for topic, series in log.load(field_topics or list(log.topics)).items():
         fields = {n: series[n] for n in series if series[n].ndim == 1}
         if fields and series.time.size:
             topics[topic] = (series.time, fields)
-    return topics, log.metadata_records
+    return topics, log.metadata_records, False
+
+
+def _run_log_topics(log: Any) -> _Topics:
+    """The canonical channels of a twin run log (:class:`twin.io.reader.RunLog`), each
+    column named ``"<channel> [<unit>]"`` in the log's own unit; read generically its
+    fields would give other names (``p_s_pa``: ``p_s``) and clash (``fill_m3`` and
+    ``fill_ratio``, one name ``fill``)."""
+    located: dict[str, list[ChannelInfo]] = {}
+    for info in channel_table().values():
+        topic = log.topics.get(info.run_topic) if info.run else None
+        if topic is not None and info.run_field in topic.names:
+            located.setdefault(info.run_topic, []).append(info)
+    topics = {}
+    for topic, series in (log.load(list(located)) if located else {}).items():
+        fields = {f"{i.name} [{series.unit(i.run_field)}]": series[i.run_field]
+                  for i in located[topic] if series[i.run_field].ndim == 1}
+        if fields and series.time.size:
+            topics[topic] = (series.time, fields)
+    return topics
 
 
 def _read_mcap(data: bytes) -> tuple[dict[str, tuple[np.ndarray, dict[str, np.ndarray]]],
@@ -928,7 +971,8 @@ def _build(where: str, table: _Table, mapping: Mapping | None) -> FieldLog:
         series.add(col.name, si_values, si_unit(units.dimension_of(col.unit)),
                    doc=info.doc if info else "")
         raw_columns[col.name], raw_units[col.name] = col.header, col.unit
-        suspect[col.name] = _check_channel(col, raw, rows, report)
+        suspect[col.name] = _check_channel(col, raw, rows, report,
+                                           sensor_rails=not table.simulated)
         if info is None:
             report.add("unknown_channel", [], channel=col.name, count=1,
                        detail=f"column {col.header!r}")
@@ -936,7 +980,8 @@ def _build(where: str, table: _Table, mapping: Mapping | None) -> FieldLog:
     if missing:
         report.add("missing_channel", [], count=len(missing), detail=", ".join(missing))
     report.channels = dict(raw_columns)
-    return FieldLog(where, series, raw_columns, raw_units, suspect, report, gaps, rows)
+    return FieldLog(where, series, raw_columns, raw_units, suspect, report, gaps, rows,
+                    table.simulated)
 
 
 def si_unit(dimension: str) -> str:
@@ -987,8 +1032,9 @@ def _check_intervals(t: np.ndarray, rows: np.ndarray,
 
 
 def _check_channel(col: _Column, raw: np.ndarray, rows: np.ndarray,
-                   report: ImportReport) -> np.ndarray:
-    """Report NaN, empty and clipped values of one channel; return the clipped mask."""
+                   report: ImportReport, *, sensor_rails: bool = True) -> np.ndarray:
+    """Report NaN, empty and clipped values of one channel (clipped only where it has
+    ``sensor_rails``); return the clipped mask."""
     missing = ~np.isfinite(raw)
     if missing.all():
         report.add("empty_channel", [], channel=col.name, count=1,
@@ -999,7 +1045,7 @@ def _check_channel(col: _Column, raw: np.ndarray, rows: np.ndarray,
     report.add("nan", nan_rows, channel=col.name)
     for issue in report.of("non_numeric", col.header):
         issue.channel = col.name
-    clipped = clipped_mask(raw, col.rail)
+    clipped = clipped_mask(raw, col.rail) if sensor_rails else np.zeros(raw.shape, bool)
     if clipped.any():
         rails = sorted({f"{v:g} {col.unit}" for v in raw[clipped]})
         report.add("clipped", rows[clipped], channel=col.name,
@@ -1107,6 +1153,8 @@ def write_field_mcap(log: FieldLog, path: str | Path, *,
             FIELD_META + "suspect": json.dumps({n: _runs(m) for n, m in log.suspect.items()
                                                 if m.any()}),
             FIELD_META + "report": json.dumps(log.report.to_dict())}
+    if log.simulated:  # read back as imported: no clipping check, and compare knows
+        meta[FIELD_META + "simulated"] = "true"
     columns = {topic: np.column_stack([log.values(n) for n, _ in pairs])
                for topic, pairs in groups.items()}
     with RunLogWriter(path, topics=topics, attachments=attachments, metadata=meta) as writer:
