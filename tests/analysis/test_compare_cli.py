@@ -265,3 +265,23 @@ def test_report_into_a_folder_that_is_not_writable(tmp_path, capsys, monkeypatch
                             str(tmp_path / "rep")], capsys)
     assert f"{tmp_path}: --report: folder is not writable" in line
     assert not (tmp_path / "rep").exists()
+
+
+def test_swapped_arguments_warn_in_one_line_and_still_compare(tmp_path, capsys):
+    """compare RUN FIELD (a twin run log as MEASURED) ran silently, every figure relative to
+    the wrong log (re-audit S2): one warning line on stderr now, the comparison as given."""
+    field = write_field_csv(tmp_path / "m.csv", T)
+    run = write_run_log(tmp_path / "run.mcap", duration=10.0)
+    assert main(["compare", str(field), str(run), "--json", "--offset", "0"]) == 0
+    right_way = capsys.readouterr()
+    assert right_way.err == ""
+    assert main(["compare", str(run), str(field), "--json", "--offset", "0"]) == 0
+    swapped = capsys.readouterr()
+    assert swapped.err.splitlines() == [
+        f"twin compare: warning: MEASURED {run} is a twin run log and RUN {field} a field "
+        "log: swapped? (NRMSE is normalised by MEASURED; the offset and error signs are "
+        "reversed); compared as given"]
+    # the same signal both ways; swapped, the grid is the run's 1 ms (interpolated field log)
+    assert json.loads(swapped.out)["channels"]["p_pump"]["rmse_bar"] < 0.01
+    assert main(["compare", str(run), str(run), "--offset", "0"]) == 0  # twin vs twin
+    assert capsys.readouterr().err == ""

@@ -8,13 +8,15 @@ grid and compared channel by channel (:mod:`twin.analysis.compare`). ``--json`` 
 the figures as one JSON object (keys with units); ``--report DIR`` writes an HTML page
 and one PNG per channel; ``--fail-above CH=VALUE`` (repeatable) exits 1 when the NRMSE
 (%) of channel CH exceeds VALUE (``CH.KEY=VALUE`` for another figure, e.g.
-``p_pump.rmse_bar=3`` or ``cycle.cycle_time_s=0.5``). User errors exit 2.
+``p_pump.rmse_bar=3`` or ``cycle.cycle_time_s=0.5``). User errors exit 2. A twin run log
+as MEASURED with a field log as RUN (swapped arguments) gets one warning line on stderr.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -62,8 +64,10 @@ def execute(args: argparse.Namespace) -> int:
         check_positive_seconds(args.dt, "--dt")
     if args.report:
         check_report_dir(Path(args.report), [Path(args.report) / INDEX])
-    measured, import_lines = _load_field(Path(args.measured), args.mapping)
-    twin, run_notes = _load_run(Path(args.run), overrides, args.recover)
+    measured, import_lines, measured_simulated = _load_field(Path(args.measured), args.mapping)
+    twin, run_notes, run_simulated = _load_run(Path(args.run), overrides, args.recover)
+    if measured_simulated and not run_simulated:
+        _warn_swapped(args.measured, args.run)
     result = compare(measured, twin, channels=channels, offset_s=offset, max_lag_s=max_lag,
                      dt_s=args.dt, labels=(args.measured, args.run))
     result.notes.extend(run_notes)
@@ -124,18 +128,30 @@ def _is_mcap(path: Path) -> bool:
         return False
 
 
-def _load_field(path: Path, mapping: str | None) -> tuple[dict[str, Any], list[str]]:
+def _warn_swapped(measured: str, run: str) -> None:
+    """Still compared (two logs of one cycle compare either way, and a twin run may be the
+    reference on purpose), but every figure is relative to MEASURED: NRMSE is normalised by
+    its range, the grid is its sampling, the offset and error signs are reversed."""
+    print(f"twin compare: warning: MEASURED {measured} is a twin run log and RUN {run} a "
+          "field log: swapped? (NRMSE is normalised by MEASURED; the offset and error signs "
+          "are reversed); compared as given", file=sys.stderr)
+
+
+def _load_field(path: Path, mapping: str | None) -> tuple[dict[str, Any], list[str], bool]:
+    """Traces of a field log, its import report lines, and whether it is a twin run log
+    (simulated channels, :attr:`twin.io.field.FieldLog.simulated`)."""
     from twin.analysis.compare import traces_from_field
     from twin.io.field import read_field_log
 
     log = read_field_log(path, mapping)
-    return traces_from_field(log), log.report.lines()
+    return traces_from_field(log), log.report.lines(), log.simulated
 
 
 def _load_run(path: Path, overrides: dict[str, str],
-              recover: bool = False) -> tuple[dict[str, Any], list[str]]:
-    """A twin run log paired through the channel table, or another field log; and notes
-    (a recovered log). ``recover``: read a truncated run log up to its last chunk."""
+              recover: bool = False) -> tuple[dict[str, Any], list[str], bool]:
+    """A twin run log paired through the channel table, or another field log; notes (a
+    recovered log); and whether it is a twin run log (or one imported).
+    ``recover``: read a truncated run log up to its last chunk."""
     from twin.analysis.compare import traces_from_run
     from twin.io.field import FIELD_TOPIC_PREFIX
 
@@ -151,8 +167,9 @@ def _load_run(path: Path, overrides: dict[str, str],
                                                          "twin/data/field_channels.toml")
             notes = [f"{path} is truncated: compared up to its last complete chunk "
                      f"(t = {log.t_end_s:g} s, --recover)"] if log.recovered else []
-            return traces, notes
-    return _load_field(path, None)[0], []
+            return traces, notes, True
+    traces, _, simulated = _load_field(path, None)
+    return traces, [], simulated
 
 
 def _print_text(args: argparse.Namespace, result: Any, outcomes: list[Any],
