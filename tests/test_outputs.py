@@ -116,3 +116,11 @@ def test_the_temporary_name_is_a_visible_sibling_unique_to_the_process(tmp_path)
     out = tmp_path / "run.mcap"
     assert part_path(out).parent == tmp_path
     assert part_path(out).name == f"run.mcap.{os.getpid()}.part"
+
+
+def test_a_dangling_link_at_the_output_is_refused_before_the_work(tmp_path):
+    """Not after it: the final rename without --force refuses anything at OUT."""
+    out = tmp_path / "out.mcap"
+    out.symlink_to(tmp_path / "gone.mcap")
+    with pytest.raises(TwinInputError, match="output exists"):
+        check_output(out, field="-o", force=False, suffix=".mcap")

@@ -61,7 +61,7 @@ def check_output(out: Path, *, field: str | None, force: bool, suffix: str | Non
         raise TwinInputError("is not a folder", file=folder, field=field)
     if not os.access(folder, os.W_OK):  # found now, not after the work
         raise TwinInputError("folder is not writable", file=folder, field=field)
-    if out.exists() and not force:
+    if os.path.lexists(out) and not force:  # a dangling link too: the rename would refuse it
         raise TwinInputError("output exists", file=out, field=field,
                              expected="a new file name, or --force")
     if part_path(out).is_dir():
