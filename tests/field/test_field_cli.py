@@ -189,9 +189,11 @@ def test_an_output_written_by_another_process_meanwhile_is_kept(tmp_path, capsys
 
 @pytest.mark.parametrize("command", [["import", "FAKE"], ["compare", "FAKE", "GOOD"],
                                      ["compare", "GOOD", "FAKE"], ["replay", "FAKE"]])
-def test_a_file_named_mcap_that_is_not_mcap_is_refused(tmp_path, capsys, command):
+def test_a_file_named_mcap_that_is_not_mcap_is_refused(tmp_path, capsys, monkeypatch,
+                                                      command):
     """A CSV saved as .mcap was read as CSV by compare, import and replay: it is refused,
     naming the file and the MCAP magic expected."""
+    monkeypatch.chdir(tmp_path)  # where replay's default output would go
     fake = tmp_path / "field.mcap"
     fake.write_text(GOOD)
     good = tmp_path / "good.csv"
