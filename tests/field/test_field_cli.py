@@ -3,6 +3,7 @@
 import json
 import os
 
+import numpy as np
 import pytest
 from mcap.reader import make_reader
 
@@ -160,3 +161,88 @@ def test_missing_file_and_bad_mapping(tmp_path, capsys):
     assert main(["import", str(src), "--mapping", str(bad_map)]) == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and "not a TOML file" in lines[0]
+
+
+def test_an_output_written_by_another_process_meanwhile_is_kept(tmp_path, capsys, monkeypatch):
+    """-o was checked absent, another process wrote it during the import: it was replaced
+    without --force. Now exit 2, one line, and both files are kept."""
+    from twin.io import field
+
+    real_write = field.write_field_mcap
+    src = tmp_path / "field.csv"
+    src.write_text(GOOD)
+    out = tmp_path / "f.mcap"
+
+    def write_while_another_writes_out(log, path, **kwargs):
+        out.write_bytes(b"another process's log")
+        return real_write(log, path, **kwargs)
+
+    monkeypatch.setattr(field, "write_field_mcap", write_while_another_writes_out)
+    assert main(["import", str(src), "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    kept = tmp_path / "f.new.mcap"
+    assert len(err) == 1 and f"{out}: a file appeared here" in err[0] and str(kept) in err[0]
+    assert out.read_bytes() == b"another process's log"
+    assert main(["import", str(kept)]) == 0  # our result, whole
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f.mcap", "f.new.mcap", "field.csv"]
+
+
+@pytest.mark.parametrize("command", [["import", "FAKE"], ["compare", "FAKE", "GOOD"],
+                                     ["compare", "GOOD", "FAKE"], ["replay", "FAKE"]])
+def test_a_file_named_mcap_that_is_not_mcap_is_refused(tmp_path, capsys, monkeypatch,
+                                                      command):
+    """A CSV saved as .mcap was read as CSV by compare, import and replay: it is refused,
+    naming the file and the MCAP magic expected."""
+    monkeypatch.chdir(tmp_path)  # where replay's default output would go
+    fake = tmp_path / "field.mcap"
+    fake.write_text(GOOD)
+    good = tmp_path / "good.csv"
+    good.write_text(GOOD)
+    assert main([{"FAKE": str(fake), "GOOD": str(good)}.get(a, a) for a in command]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{fake}: not an MCAP file" in err[0], err
+    assert "MCAP0" in err[0]
+    assert fake.read_text() == GOOD
+
+
+def test_a_twin_run_log_imports_as_a_field_log(tmp_path, capsys):
+    """twin import RUN.mcap failed on 'fill_ratio' (no unit), and fill_m3/fill_ratio were
+    both channel 'fill'; its fields were read by name (p_s_pa: p_s). The canonical channels
+    are now taken through the channel table's run fields, in SI, and round-trip."""
+    from twin.io.field import read_field_log
+    from twin.io.reader import RunLog
+    from twin.io.synthetic import write_synthetic_run
+
+    run = tmp_path / "run.mcap"
+    write_synthetic_run(run, duration_s=0.5, rate_hz=100.0)
+    out = tmp_path / "f.mcap"
+    assert main(["import", str(run), "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "note: a twin run log" in text and "issues: none" in text
+    t, p_s, unit = RunLog.open(run).channel("/pump", "p_s_pa")
+    for path in (run, out):  # the run log read directly, and its import read back
+        log = read_field_log(path)
+        assert log.simulated and "fill" not in log.names
+        assert {"p_pump", "swash", "engine_speed", "pilot_bucket_a", "x_boom"} <= set(log.names)
+        np.testing.assert_allclose(log.time, t, atol=1e-9)
+        np.testing.assert_array_equal(log.values("p_pump"), p_s)
+        assert log.unit("p_pump") == unit == "Pa"
+
+
+def test_a_plateau_in_a_run_log_is_not_clipping(tmp_path):
+    """Read as a field log, a simulated pilot pressure held at its top was flagged as a
+    clipped sensor and left out of comparisons; a run log has no sensor rails."""
+    from twin.io import topics
+    from twin.io.field import read_field_log
+    from twin.io.log import RunLogWriter
+
+    spec = topics.operator_topic(["bucket"])
+    path = tmp_path / "run.mcap"
+    with RunLogWriter(path, topics={topics.OPERATOR: spec}) as log:
+        for i in range(40):
+            pilot = min(i, 10) * 1.5e5  # rises, then holds at 15 bar
+            log.write(topics.OPERATOR, i * 0.01,
+                      [pilot if n == "p_pilot_bucket_a_pa" else 0.0 for n in spec.names])
+    field = read_field_log(path)
+    assert field.values("pilot_bucket_a")[-1] == 1.5e6
+    assert not field.suspect["pilot_bucket_a"].any() and not field.report.of("clipped")

@@ -228,7 +228,7 @@ def test_default_output_is_not_replaced_without_force(tmp_path, capsys, monkeypa
     assert default.read_bytes() == b"an earlier replay"
     assert main(["replay", str(field), "--force"]) == 0
     assert RunLog.open(default).complete
-    assert not (tmp_path / "short.replay.mcap.part").exists()
+    assert not list(tmp_path.glob("*.part"))
 
 
 @pytest.mark.parametrize("rpm", ["nan", "0", "-1500", "inf", "599", "3001"])
@@ -268,16 +268,16 @@ def test_output_is_written_whole_or_not_at_all(tmp_path):
 
     out = tmp_path / "run.mcap"
     out.write_bytes(b"old")
-    with pytest.raises(RuntimeError), replacing(out) as tmp:
+    with pytest.raises(RuntimeError), replacing(out, replace=True) as tmp:
         tmp.write_bytes(b"half")
         raise RuntimeError("the replay failed")
     assert out.read_bytes() == b"old" and not part_path(out).exists()
-    with replacing(out) as tmp:
+    with replacing(out, replace=True) as tmp:
         tmp.write_bytes(b"new")
     assert out.read_bytes() == b"new"
     later = tmp_path / "later.mcap"
     with pytest.raises(TwinInputError, match="later.mcap: cannot write"), \
-            replacing(later) as tmp:
+            replacing(later, replace=True) as tmp:
         tmp.write_bytes(b"new")
         later.mkdir()
     assert not part_path(later).exists()
@@ -349,3 +349,31 @@ def test_log_rate_outside_1_hz_to_the_step_rate_is_refused(tmp_path, capsys, rat
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "--log-rate" in err
     assert not (tmp_path / "r.mcap").exists()
+
+
+def test_ctrl_c_during_the_full_model_build_stops_the_replay(tmp_path, monkeypatch, capsys):
+    """The full replay built its CasADi model outside the Ctrl-C guard of run, the hydraulic
+    replay and calibrate: a Ctrl-C swallowed in the build let the replay complete and
+    replace -o. It is held and raised after the build: exit 130, -o as it was."""
+    import contextlib
+    import os
+    import signal
+
+    from twin.cosim import TwinModel
+
+    real = TwinModel.from_scenario.__func__
+
+    def build_with_a_ctrl_c(cls, *args, **kwargs):
+        # a Ctrl-C mid-build, in a library that swallows what it catches (as SWIG can)
+        with contextlib.suppress(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGINT)
+        return real(cls, *args, **kwargs)
+
+    monkeypatch.setattr(TwinModel, "from_scenario", classmethod(build_with_a_ctrl_c))
+    out = tmp_path / "full.mcap"
+    out.write_bytes(b"an earlier replay")
+    assert main(["replay", str(short_log(tmp_path, rows=20)), "-o", str(out), "--mode", "full",
+                 "--scenario", str(SCENARIO), "--soil", "none", "--force"]) == 130
+    assert out.read_bytes() == b"an earlier replay"
+    assert "interrupted" in capsys.readouterr().err
+    assert not list(tmp_path.glob("*.part"))
