@@ -256,3 +256,16 @@ def test_the_frozen_soil_force_turns_with_the_swing():
     swing = [md for md in linearise(model, state).modes() if md.oscillatory
              and dict(md.dominant(0.3)).keys() & {"swing.angle", "swing.rate"}]
     assert swing == []
+
+
+def test_the_margin_swing_of_table_7_10_is_the_pumps_regulation_mode(lowering):
+    """Table 7.10's margin swings at ~18 Hz (20-24 bar) in the boom's lowering ramp (issue
+    #4, tests/cosim/test_table_7_10.py). Linearised there, the pump's regulation - swash angle
+    against the supply volume - is a mode near 20 Hz with almost no damping (measured 20.2 Hz,
+    zeta 0.009 at 1.5 s; -0.006 at 0.5 s, +0.17 at 1.9 s). Its damping rests on assumed
+    values (swash inertia and damping, outlet volume: twin/data/mvp60.toml)."""
+    _, _, lin = lowering
+    (pump,) = [md for md in lin.modes() if md.oscillatory
+               and dict(md.dominant(0.3)).keys() >= {"pump.alpha", "p_supply"}]
+    assert 17.0 < pump.natural_frequency_hz < 23.0
+    assert abs(pump.damping_ratio) < 0.05
