@@ -155,25 +155,24 @@ class TwinModel:
     # ---------------------------------------------------------------- building
     @classmethod
     def from_scenario(cls, sc: Scenario, scenario_file: str | None = None,
-                      base_dir: Path | None = None) -> TwinModel:
-        base = base_dir or (Path(scenario_file).parent if scenario_file else Path.cwd())
-        urdf = _path_or_none(sc.machine.urdf, base)
-        data = _path_or_none(sc.machine.machine, base)
-        with _named_by(scenario_file, {"machine.urdf": urdf, "machine.machine": data}):
-            machine = Machine.load(urdf, data)
-        with _named_by(scenario_file, {"circuit.pump": _path_or_none(sc.circuit.pump, base),
-                                       "circuit.valve": _path_or_none(sc.circuit.valve, base)}):
-            circuit = machine_circuit(machine, sc, base)
+                      base_dir: Path | None = None, *, parts: dict | None = None) -> TwinModel:
+        """The model of a scenario (every machine-dependent check on the way: files, joint
+        limits, reach, strokes, soil type).
+
+        ``parts``: a memo the caller keeps between builds (a sweep's worker does). The
+        machine and the circuit are read-only, so scenarios naming the same machine and
+        circuit fields share them: the circuit is ~80 % of a build (~0.3 s CPU, more on a
+        first C compilation)."""
+        base = _base_dir(scenario_file, base_dir)
+        machine = _scenario_machine(sc, scenario_file, base, parts)
+        circuit = _memo(parts, ("circuit", _machine_key(sc, base), _circuit_key(sc, base)),
+                        lambda: _scenario_circuit(machine, sc, scenario_file, base))
         settings = CosimSettings(dt=sc.run.macro_step_ms * 1e-3, duration=sc.run.duration_s,
                                  log_rate_hz=sc.run.log_rate_hz,
                                  max_pressure=sc.run.divergence_pressure_bar * 1e5)
-        engine = None
-        if sc.engine.model == "diesel":
-            params = _path_or_none(sc.engine.params, base)
-            with _named_by(scenario_file, {"engine.params": params}):
-                engine = pm.load_prime_mover(params)
+        engine = _scenario_engine(sc, scenario_file, base)
         operator = make_operator(machine, circuit, sc, scenario_file)
-        q0 = initial_pose(machine, sc, scenario_file, operator)
+        q0 = initial_pose(machine, sc, scenario_file, getattr(operator, "plan", None))
         soil, terrain, setup = make_soil(sc, scenario_file)
         return cls(machine, circuit, settings, engine_speed=sc.engine.speed_rpm * RPM,
                    engine=engine, operator=operator, q0=q0, soil=soil, terrain=terrain,
@@ -183,6 +182,87 @@ class TwinModel:
         """Compression energy of the circuit's constant-volume nodes (J)."""
         grid, w = self._energy_grid
         return float(sum(v * np.interp(x[i], grid, w) for i, v in self._fixed_vols))
+
+
+def check_scenario(sc: Scenario, scenario_file: str | None = None,
+                   base_dir: Path | None = None, *, parts: dict | None = None) -> None:
+    """Every check :meth:`TwinModel.from_scenario` makes, without building the circuit
+    (its CasADi equations and C code are most of a build): a sweep checks all its cases
+    before any run starts. ``parts`` as there; it also keeps what each check found, so
+    cases that differ only in other fields are checked once."""
+    base = _base_dir(scenario_file, base_dir)
+    machine = _scenario_machine(sc, scenario_file, base, parts)
+    _memo(parts, ("circuit files", _circuit_key(sc, base)),
+          lambda: _circuit_parameters(sc, scenario_file, base))
+    _memo(parts, ("engine", sc.engine.model, _path_or_none(sc.engine.params, base)),
+          lambda: _scenario_engine(sc, scenario_file, base))
+    key = (_machine_key(sc, base), sc.operator.model_dump_json(), sc.initial.model_dump_json())
+    _memo(parts, ("pose", *key), lambda: initial_pose(
+        machine, sc, scenario_file, operator_plan(machine, sc, scenario_file)))
+    _memo(parts, ("soil", sc.soil.model_dump_json(), sc.terrain.model_dump_json()),
+          lambda: make_soil(sc, scenario_file))
+
+
+def _memo(parts: dict | None, key: tuple, build: Callable[[], Any]) -> Any:
+    """``build()``, kept in ``parts`` under ``key`` (always built anew without a memo)."""
+    if parts is None:
+        return build()
+    if key not in parts:
+        parts[key] = build()
+    return parts[key]
+
+
+def _base_dir(scenario_file: str | None, base_dir: Path | None) -> Path:
+    """The folder a scenario's relative file names are read from."""
+    return base_dir or (Path(scenario_file).parent if scenario_file else Path.cwd())
+
+
+def _machine_key(sc: Scenario, base: Path) -> tuple:
+    return (_path_or_none(sc.machine.urdf, base), _path_or_none(sc.machine.machine, base))
+
+
+def _circuit_key(sc: Scenario, base: Path) -> tuple:
+    c = sc.circuit
+    return (_path_or_none(c.pump, base), _path_or_none(c.valve, base),
+            c.pump_displacement_cm3_r, c.ls_bleed_mm)
+
+
+def _scenario_machine(sc: Scenario, scenario_file: str | None, base: Path,
+                      parts: dict | None) -> Machine:
+    urdf, data = _machine_key(sc, base)
+
+    def load() -> Machine:
+        with _named_by(scenario_file, {"machine.urdf": urdf, "machine.machine": data}):
+            return Machine.load(urdf, data)
+    return _memo(parts, ("machine", urdf, data), load)
+
+
+def _circuit_files(sc: Scenario, base: Path) -> dict[str, Path | None]:
+    return {"circuit.pump": _path_or_none(sc.circuit.pump, base),
+            "circuit.valve": _path_or_none(sc.circuit.valve, base)}
+
+
+def _scenario_circuit(machine: Machine, sc: Scenario, scenario_file: str | None,
+                      base: Path) -> Circuit:
+    with _named_by(scenario_file, _circuit_files(sc, base)):
+        return machine_circuit(machine, sc, base)
+
+
+def _circuit_parameters(sc: Scenario, scenario_file: str | None, base: Path) -> None:
+    """Read the pump and valve files as :func:`machine_circuit` does (errors only)."""
+    files = _circuit_files(sc, base)
+    with _named_by(scenario_file, files):
+        load_dpx100(files["circuit.valve"])
+        load_pump(files["circuit.pump"])
+
+
+def _scenario_engine(sc: Scenario, scenario_file: str | None,
+                     base: Path) -> pm.PrimeMoverParams | None:
+    if sc.engine.model != "diesel":
+        return None
+    params = _path_or_none(sc.engine.params, base)
+    with _named_by(scenario_file, {"engine.params": params}):
+        return pm.load_prime_mover(params)
 
 
 def _path_or_none(text: str, base: Path) -> Path | None:
@@ -238,11 +318,13 @@ def machine_circuit(machine: Machine, sc: Scenario | None = None,
     return Circuit(spec, cylinders=cyls, valve=valve, supply=supply)
 
 
-def initial_pose(machine: Machine, sc: Scenario, file: str | None, operator: Any = None
+def initial_pose(machine: Machine, sc: Scenario, file: str | None,
+                 plan: Callable[[float], tuple[np.ndarray, np.ndarray]] | None = None
                  ) -> np.ndarray:
     """Joint vector of the scenario's initial pose, closed and checked against the limits.
 
-    Without ``[initial]``: the start of the operator's plan, else every cylinder at mid-stroke.
+    Without ``[initial]``: the start of the operator's ``plan`` (cylinder lengths and speeds
+    against time), else every cylinder at mid-stroke.
     """
     ini = sc.initial
     if ini.boom_mm is not None:
@@ -252,7 +334,6 @@ def initial_pose(machine: Machine, sc: Scenario, file: str | None, operator: Any
     if ini.boom_deg is not None:
         return _q_from_joint_deg(machine, [ini.boom_deg, ini.arm_deg, ini.bucket_deg],
                                  ini.swing_deg, file, "initial")
-    plan = getattr(operator, "plan", None)
     if plan is not None:
         return machine.state_from_cylinders(plan(0.0)[0], ini.swing_deg * DEG).q
     lengths = np.array([machine.cylinder_params[c].min_length
@@ -310,19 +391,7 @@ def make_operator(machine: Machine, circuit: Circuit, sc: Scenario, file: str | 
     if op.kind == "valve-table":
         tables = {v.function: (v.time_s, [o / 100.0 for o in v.opening_pct]) for v in op.valve}
         return ValveTableOperator(funcs, tables)
-    times = [v.t_s for v in op.via]
-    if op.space == "tip":
-        plan = tip_space_plan(machine, op, file)
-    else:
-        if op.space == "cylinder":
-            pts = np.array([[v.boom_mm, v.arm_mm, v.bucket_mm] for v in op.via]) * 1e-3
-            for i, row in enumerate(pts):
-                _check_strokes(machine, row, file, f"operator.via[{i + 1}]")
-        else:
-            pts = np.array([joint_to_cylinders(
-                machine, np.array([v.boom_deg, v.arm_deg, v.bucket_deg]) * DEG, file,
-                f"operator.via[{i + 1}]") for i, v in enumerate(op.via)])
-        plan = _clamped_plan(QuinticTrajectory(times, pts))
+    plan = operator_plan(machine, sc, file)
     gain = flow_gains(circuit)
     cp = machine.cylinder_params
     frac_max = min(1.0, op.pilot_max_bar * 1e5 / circuit.valve.spool_full_stroke_pilot)
@@ -331,6 +400,27 @@ def make_operator(machine: Machine, circuit: Circuit, sc: Scenario, file: str | 
                             op.feedback_gain_1_s, frac_max,
                             hand_time_constant=op.hand_time_constant_s,
                             anticipation_s=op.anticipation_s)
+
+
+def operator_plan(machine: Machine, sc: Scenario, file: str | None
+                  ) -> Callable[[float], tuple[np.ndarray, np.ndarray]] | None:
+    """A trajectory operator's plan (cylinder lengths and speeds against time), its via
+    points checked against the machine (reach, joint limits, strokes); None for valve tables."""
+    op = sc.operator
+    if op.kind == "valve-table":
+        return None
+    times = [v.t_s for v in op.via]
+    if op.space == "tip":
+        return tip_space_plan(machine, op, file)
+    if op.space == "cylinder":
+        pts = np.array([[v.boom_mm, v.arm_mm, v.bucket_mm] for v in op.via]) * 1e-3
+        for i, row in enumerate(pts):
+            _check_strokes(machine, row, file, f"operator.via[{i + 1}]")
+    else:
+        pts = np.array([joint_to_cylinders(
+            machine, np.array([v.boom_deg, v.arm_deg, v.bucket_deg]) * DEG, file,
+            f"operator.via[{i + 1}]") for i, v in enumerate(op.via)])
+    return _clamped_plan(QuinticTrajectory(times, pts))
 
 
 def _clamped_plan(traj: QuinticTrajectory) -> Callable[[float], tuple[np.ndarray, np.ndarray]]:
