@@ -299,10 +299,15 @@ def parse_scenario(doc: dict[str, Any], file: str = "<scenario>") -> Scenario:
                              expected=_expected(err) or None) from None
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario file (the machine-dependent checks come later)."""
+def scenario_document(path: str | Path) -> dict[str, Any]:
+    """The TOML document of a scenario file, not yet validated (a sweep changes it first)."""
     path = Path(path)
     if path.exists() and not path.is_file():
         raise TwinInputError("not a file", file=path)
     _, doc = read_toml(path)
-    return parse_scenario(doc, str(path))
+    return doc
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file (the machine-dependent checks come later)."""
+    return parse_scenario(scenario_document(path), str(path))

@@ -182,18 +182,20 @@ def _raise_interrupt(signum, frame):  # pragma: no cover - signal handler
 
 
 class _Progress:
-    """A rich progress bar on stderr over simulated time (nothing when quiet or not a tty)."""
+    """A rich progress bar on stderr over simulated time (nothing when quiet or not a tty);
+    ``label`` and ``count`` (a rich format of the task's completed and total) set the text."""
 
-    def __init__(self, duration: float, quiet: bool) -> None:
+    def __init__(self, duration: float, quiet: bool, label: str = "simulating",
+                 count: str = "{task.completed:.1f}/{task.total:.1f} s") -> None:
         self.duration, self.quiet = duration, quiet or not sys.stderr.isatty()
+        self.label, self.count = label, count
         self._bar = None
 
     def __enter__(self):
         if self.quiet:
             return lambda t: None
         from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn  # noqa: PLC0415
-        self._bar = Progress(TextColumn("simulating"), BarColumn(),
-                             TextColumn("{task.completed:.1f}/{task.total:.1f} s"),
+        self._bar = Progress(TextColumn(self.label), BarColumn(), TextColumn(self.count),
                              TimeRemainingColumn(), transient=True)
         self._bar.__enter__()
         task = self._bar.add_task("run", total=self.duration)

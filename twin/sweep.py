@@ -1,0 +1,483 @@
+"""Sweeps: many runs of one scenario over a grid of field values, serial, in worker processes
+or on a Dask cluster.
+
+A sweep axis is a dotted scenario field path with its values (``circuit.ls_bleed_mm`` = 0.3,
+0.5, 0.75); the cases are the cartesian product of the axes, or the axes paired element-wise.
+Every case is validated as ``twin run`` validates a scenario (:func:`twin.scenario.
+parse_scenario` and :func:`twin.cosim.check_scenario`, the machine-dependent checks) before
+any run starts, then runs through :meth:`twin.cosim.TwinModel.from_scenario` and
+:func:`twin.cosim.simulate`. A case's result is its summary (:meth:`RunSummary.to_json`), the
+swept values and a status: ``complete``, ``diverged: ...``, ``error: ...`` or ``interrupted``.
+
+The model is deterministic, so a case's figures do not depend on where it ran (only the wall
+time and the real-time factor do). Each worker process keeps the machine and circuit it
+built (:data:`_WORKER_PARTS`): cases that differ in other fields (engine speed, soil,
+operator, run settings) skip ~80 % of a model build.
+"""
+
+from __future__ import annotations
+
+import copy
+import itertools
+import math
+import os
+import re
+import signal
+import tomllib
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import AbstractContextManager, nullcontext
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from twin.errors import SimulationDiverged, TwinInputError
+
+#: most cases a sweep may have: 10 000 cases of a 13 s duty cycle are ~12 CPU hours here;
+#: a larger grid is more likely a typo (an extra --set) than a plan
+MAX_CASES = 10_000
+
+#: what a status starts with, by how a case ended
+COMPLETE, DIVERGED, ERROR, INTERRUPTED = "complete", "diverged", "error", "interrupted"
+
+_SEGMENT = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\[([1-9][0-9]*)\])?$")
+_BARE_WORD = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*$")
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One ``--set KEY=V1,V2,...``: the field path and its values (parsed, and as typed)."""
+
+    key: str
+    values: tuple[Any, ...]
+    texts: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class Case:
+    """One run of a sweep: its swept values, its scenario document, how long it runs and
+    where its log goes (None: no log)."""
+
+    index: int
+    values: dict[str, Any]
+    texts: dict[str, str]
+    doc: dict[str, Any]
+    duration_s: float
+    log: Path | None = None
+
+    def label(self) -> str:
+        """``engine.speed_rpm=1500, soil.type=clay``: the case as the user's --set named it."""
+        return ", ".join(f"{k}={v}" for k, v in self.texts.items())
+
+
+# ============================================================================================
+# the grid
+
+
+def parse_axis(text: str) -> Axis:
+    """``KEY=V1,V2,...`` -> :class:`Axis`; each value a TOML scalar (a bare word is a string)."""
+    key, eq, rhs = text.partition("=")
+    key = key.strip()
+    where = f"--set {text}"
+    if not eq or not key:
+        raise TwinInputError("needs KEY=V1,V2,...", field=where,
+                             expected="a field path, '=' and values: engine.speed_rpm=1000,1500")
+    field_path(key, where)
+    texts = _split_values(rhs, where)
+    return Axis(key, tuple(_scalar(t, where) for t in texts), tuple(texts))
+
+
+def field_path(key: str, where: str) -> list[tuple[str, int | None]]:
+    """``operator.via[2].t_s`` -> ``[("operator", None), ("via", 2), ("t_s", None)]``."""
+    parts = []
+    for segment in key.split("."):
+        m = _SEGMENT.match(segment)
+        if m is None:
+            raise TwinInputError(f"bad field path {key!r}", field=where,
+                                 expected="a dotted scenario field such as circuit.ls_bleed_mm "
+                                          "or operator.via[2].t_s")
+        parts.append((m[1], int(m[2]) if m[2] else None))
+    return parts
+
+
+def _split_values(rhs: str, where: str) -> list[str]:
+    """The comma-separated values of ``rhs`` (a comma inside quotes belongs to the value)."""
+    values, current, quote = [], "", None
+    for ch in rhs:
+        if quote is None and ch == ",":
+            values.append(current.strip())
+            current = ""
+            continue
+        if ch in "\"'" and quote in (None, ch):
+            quote = ch if quote is None else None
+        current += ch
+    values.append(current.strip())
+    if any(not v for v in values):
+        raise TwinInputError("empty value" if len(values) > 1 else "no values", field=where,
+                             expected="one or more comma-separated values")
+    return values
+
+
+def _scalar(text: str, where: str) -> Any:
+    """A TOML scalar (number, quoted string, boolean); a bare word such as clay is a string."""
+    try:
+        value = tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        if _BARE_WORD.match(text):
+            return text
+        raise TwinInputError(f"cannot read the value {text!r}", field=where,
+                             expected="a number or a string") from None
+    if isinstance(value, dict | list):
+        raise TwinInputError(f"{text!r} is not a single value", field=where,
+                             expected="a number or a string")
+    return value
+
+
+def expand(axes: Sequence[Axis], *, paired: bool = False) -> list[tuple[dict, dict]]:
+    """The cases' (values, texts) by key: the cartesian product of the axes (the last
+    varies fastest), or with ``paired`` the axes element-wise (equal lengths)."""
+    keys = [a.key for a in axes]
+    dup = next((k for i, k in enumerate(keys) if k in keys[:i]), None)
+    if dup is not None:
+        raise TwinInputError("the same field is swept twice", field=f"--set {dup}",
+                             expected="each field in one --set, its values comma-separated")
+    if paired:
+        lengths = {len(a.values) for a in axes}
+        if len(lengths) > 1:
+            counts = ", ".join(f"{a.key}: {len(a.values)}" for a in axes)
+            raise TwinInputError(f"the lists differ in length ({counts})", field="--zip",
+                                 expected="the same number of values in every --set")
+        combos: Iterable = zip(*(range(len(a.values)) for a in axes), strict=True)
+        n = lengths.pop() if lengths else 0
+    else:
+        n = math.prod(len(a.values) for a in axes)
+        combos = itertools.product(*(range(len(a.values)) for a in axes))
+    if n > MAX_CASES:
+        raise TwinInputError(f"{n} cases", field="--set",
+                             expected=f"at most {MAX_CASES} cases (split the sweep)")
+    return [({a.key: a.values[i] for a, i in zip(axes, combo, strict=True)},
+             {a.key: a.texts[i] for a, i in zip(axes, combo, strict=True)}) for combo in combos]
+
+
+def with_values(doc: Mapping[str, Any], values: Mapping[str, Any], where: str
+                ) -> dict[str, Any]:
+    """A copy of the scenario document ``doc`` with ``values`` (field path -> value) set."""
+    out = copy.deepcopy(dict(doc))
+    for key, value in values.items():
+        _set(out, field_path(key, where), value, key, where)
+    return out
+
+
+def _set(doc: dict, path: list[tuple[str, int | None]], value: Any, key: str,
+         where: str) -> None:
+    node: Any = doc
+    for depth, (name, index) in enumerate(path):
+        last = depth == len(path) - 1
+        if not isinstance(node, dict):
+            raise TwinInputError(f"{key}: a part of the path is not a table", field=where,
+                                 expected="a path through tables to one value")
+        if index is None and last:
+            if isinstance(node.get(name), dict | list):
+                raise TwinInputError(f"{key} is a table or a list, not a single value",
+                                     field=where, expected="a field holding one value")
+            node[name] = value
+            return
+        if index is None:
+            node = node.setdefault(name, {})
+            continue
+        items = node.get(name)
+        if not isinstance(items, list) or index > len(items):
+            count = len(items) if isinstance(items, list) else 0
+            raise TwinInputError(f"{key}: the scenario has {count} [[{name}]] entries",
+                                 field=where, expected=f"an index from 1 to {count}")
+        if last:
+            items[index - 1] = value
+            return
+        node = items[index - 1]
+
+
+# ============================================================================================
+# validating every case before any run
+
+
+def prepare_cases(scenario_file: Path, doc: Mapping[str, Any], axes: Sequence[Axis], *,
+                  paired: bool, duration: Callable[[Any], float],
+                  log_dir: Path | None = None) -> list[Case]:
+    """The sweep's cases, each validated as ``twin run`` validates a scenario.
+
+    ``duration(scenario) -> s``: how long a case runs (the CLI's --duration-s check). An
+    invalid case is a :class:`TwinInputError` naming the scenario, the --set values of the
+    case that caused it and the field."""
+    from twin.cosim import check_scenario  # noqa: PLC0415 (pinocchio, casadi)
+    from twin.scenario import parse_scenario  # noqa: PLC0415
+
+    file = str(scenario_file)
+    _check_base(doc, file, [a.key for a in axes])
+    grid = expand(axes, paired=paired)
+    width = len(str(max(len(grid) - 1, 0)))
+    parts: dict = {}  # the checks' memo: equal machine, operator, soil fields checked once
+    cases = []
+    for index, (values, texts) in enumerate(grid):
+        where = "--set " + ", ".join(f"{k}={v}" for k, v in texts.items())
+        case_doc = with_values(doc, values, where)
+        try:
+            sc = parse_scenario(case_doc, file)
+            check_scenario(sc, file, parts=parts)
+            seconds = duration(sc)
+        except TwinInputError as exc:
+            raise _blamed(exc, file, texts) from None
+        log = None if log_dir is None else log_dir / log_name(index, width, texts)
+        cases.append(Case(index, values, texts, case_doc, seconds, log))
+    return cases
+
+
+def _check_base(doc: Mapping[str, Any], file: str, keys: Sequence[str]) -> None:
+    """A fault of the scenario itself (in a field no --set changes) is reported as such."""
+    from twin.scenario import parse_scenario  # noqa: PLC0415
+
+    try:
+        parse_scenario(dict(doc), file)
+    except TwinInputError as exc:
+        if not _caused_by(exc.field, keys) and exc.field is not None:
+            raise
+
+
+def _caused_by(field: str | None, keys: Iterable[str]) -> list[str]:
+    """The swept keys an error in ``field`` lies on (the key or a table holding it)."""
+    if field is None:
+        return []
+    return [k for k in keys if k == field or k.startswith((field + ".", field + "["))
+            or field.startswith((k + ".", k + "["))]
+
+
+def _blamed(exc: TwinInputError, file: str, texts: Mapping[str, str]) -> TwinInputError:
+    """``exc`` of one case, laid to the scenario and the --set values that caused it (all of
+    the case's values when the field is none of them)."""
+    keys = _caused_by(exc.field, texts) or list(texts)
+    where = "--set " + ", ".join(f"{k}={texts[k]}" for k in keys)
+    inner = exc.one_line() if exc.file not in (None, file) else \
+        (f"{exc.field}: {exc.problem}" if exc.field else exc.problem)
+    expected = exc.expected if exc.file in (None, file) else None
+    return TwinInputError(inner, file=file, field=where, expected=expected)
+
+
+def log_name(index: int, width: int, texts: Mapping[str, str]) -> str:
+    """``case-007_engine.speed_rpm=1500_soil.type=clay.mcap``: unique by the index, readable
+    by the values (characters a file name should not hold become '-'; at most ~150)."""
+    values = "_".join(f"{k}={v}" for k, v in texts.items())
+    safe = re.sub(r"[^A-Za-z0-9._=+\-]", "-", values)[:140]
+    return f"case-{index:0{width}d}_{safe}.mcap"
+
+
+# ============================================================================================
+# one case (in a worker process, a Dask worker, or in this process)
+
+#: a worker's memo of machines and circuits (see TwinModel.from_scenario), per process
+_WORKER_PARTS: dict = {}
+#: entries kept at most: each circuit holds its CasADi functions (~10 MB)
+_MAX_WORKER_PARTS = 16
+
+
+def run_case(case: Case, scenario_file: str) -> dict[str, Any]:
+    """Run one case: its row (the swept values, the summary's figures, ``status`` and
+    ``log``). A divergence or an error ends the case, not the sweep."""
+    from twin.cosim import TwinModel, simulate  # noqa: PLC0415
+    from twin.scenario import parse_scenario  # noqa: PLC0415
+
+    row: dict[str, Any] = dict(case.values)
+    recorder = None
+    try:
+        sc = parse_scenario(case.doc, scenario_file)
+        if len(_WORKER_PARTS) > _MAX_WORKER_PARTS:
+            _WORKER_PARTS.clear()
+        with _interruptible(_held_while_building):
+            model = TwinModel.from_scenario(sc, scenario_file, parts=_WORKER_PARTS)
+        recorder = _recorder(case, model)
+        _, summary = simulate(model, on_sample=recorder, duration=case.duration_s)
+        row |= {k: _plain(v) for k, v in summary.to_json().items()}
+    except SimulationDiverged as exc:
+        row["status"] = f"{DIVERGED}: {exc}"
+    except Exception as exc:  # noqa: BLE001 - a case's failure is its row, not the sweep's
+        row["status"] = f"{ERROR}: {_problem(exc)}"
+    finally:
+        if recorder is not None:
+            _put_log(recorder, case.log, row)
+    return row
+
+
+def _plain(value: Any) -> Any:
+    """A numpy scalar as the Python number it holds (the table and JSON show numbers)."""
+    return value.item() if hasattr(value, "item") and hasattr(value, "dtype") else value
+
+
+def _problem(exc: Exception) -> str:
+    return exc.one_line() if isinstance(exc, TwinInputError) else f"{type(exc).__name__}: {exc}"
+
+
+def _recorder(case: Case, model: Any) -> Any:
+    """The case's log writer (None without --logs), writing under the temporary name."""
+    if case.log is None:
+        return None
+    from twin.io.sim_log import RunRecorder  # noqa: PLC0415
+    from twin.outputs import part_path  # noqa: PLC0415
+
+    values = "\n".join(f"{k} = {_toml(v)}" for k, v in case.values.items()) + "\n"
+    return RunRecorder(part_path(case.log), model,
+                       extra_metadata={"sweep_case": case.index, "sweep_values": case.label()},
+                       extra_attachments={"sweep_case.toml": ("application/toml",
+                                                              values.encode())})
+
+
+def _toml(value: Any) -> str:
+    """A scalar as TOML (the case's values, as dotted keys over the scenario's tables)."""
+    import json  # noqa: PLC0415
+
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return json.dumps(value) if isinstance(value, str) else repr(value)
+
+
+def _put_log(recorder: Any, log: Path, row: dict[str, Any]) -> None:
+    """Close the log with the case's status and give it its name (``row["log"]``); a log
+    that cannot be written makes the case an error."""
+    from twin.outputs import part_path  # noqa: PLC0415
+
+    with _interruptible(_ignored_while_closing):
+        try:
+            recorder.close(row.get("status", INTERRUPTED))
+            os.replace(part_path(log), log)
+            row["log"] = str(log)
+        except OSError as exc:
+            row["status"] = f"{ERROR}: log {log}: {exc.strerror or exc}"
+
+
+def _held_while_building() -> AbstractContextManager:
+    from twin.commands.interrupts import held_while_building  # noqa: PLC0415
+    return held_while_building()
+
+
+def _ignored_while_closing() -> AbstractContextManager:
+    from twin.commands.interrupts import ignored_while_closing  # noqa: PLC0415
+    return ignored_while_closing()
+
+
+def _interruptible(guard: Callable[[], AbstractContextManager]) -> AbstractContextManager:
+    """``guard()`` where Ctrl-C reaches this process; nothing in a pool worker, which ignores
+    SIGINT (the parent stops it): a handler set there would turn the terminal's Ctrl-C into
+    an interrupt of the worker's case."""
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        return nullcontext()
+    return guard()
+
+
+def _ignore_sigint() -> None:  # pragma: no cover - runs in the pool's worker processes
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+# ============================================================================================
+# backends
+
+#: called with (case index, row) as each case ends
+OnResult = Callable[[int, dict[str, Any]], None]
+
+
+def run_serial(cases: Sequence[Case], scenario_file: str, on_result: OnResult) -> None:
+    """Every case in this process, one after the other (KeyboardInterrupt stops it)."""
+    for case in cases:
+        row = run_case(case, scenario_file)
+        if row.get("status") == INTERRUPTED:  # simulate() ends a run at Ctrl-C: stop here
+            # the figures of a part of a run are not the case's: keep its values and log
+            on_result(case.index, dict(case.values) | {"status": INTERRUPTED}
+                      | ({"log": row["log"]} if "log" in row else {}))
+            raise KeyboardInterrupt
+        on_result(case.index, row)
+
+
+def run_process_pool(cases: Sequence[Case], scenario_file: str, on_result: OnResult, *,
+                     workers: int) -> None:
+    """The cases in ``workers`` processes (spawned: a fresh interpreter, no forked threads).
+    At KeyboardInterrupt the workers are stopped and the interrupt goes on."""
+    import multiprocessing  # noqa: PLC0415
+
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint,
+                               mp_context=multiprocessing.get_context("spawn"))
+    try:
+        futures = {pool.submit(run_case, case, scenario_file): case for case in cases}
+        for future in as_completed(futures):
+            on_result(futures[future].index, _row_of(future, futures[future]))
+    except BaseException:
+        _stop_pool(pool)
+        raise
+    pool.shutdown(wait=True)
+
+
+def _row_of(future: Any, case: Case) -> dict[str, Any]:
+    """The row a worker returned; an error row when the worker itself failed (it died)."""
+    try:
+        return future.result()
+    except Exception as exc:  # noqa: BLE001 - e.g. BrokenProcessPool: a worker was killed
+        return dict(case.values) | {"status": f"{ERROR}: {type(exc).__name__}: {exc}"}
+
+
+def _stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Cancel what has not started and end the workers now (they ignore SIGINT)."""
+    processes = list(getattr(pool, "_processes", {}).values())  # no public handle in 3.11
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in processes:
+        p.terminate()
+    for p in processes:
+        p.join(timeout=10)
+
+
+def run_dask(cases: Sequence[Case], scenario_file: str, on_result: OnResult, *,
+             address: str, workers: int) -> None:
+    """The cases on a Dask cluster: ``address`` ``local`` (a LocalCluster of ``workers``
+    processes on 127.0.0.1, no dashboard) or a scheduler's ``tcp://host:port``."""
+    client, cluster = dask_client(address, workers)
+    futures: dict[Any, Case] = {}
+    try:
+        futures |= {client.submit(run_case, case, scenario_file, pure=False,
+                                 key=f"twin-sweep-case-{case.index}"): case for case in cases}
+        from distributed import as_completed as dask_completed  # noqa: PLC0415
+        for future in dask_completed(futures):
+            on_result(futures[future].index, _row_of(future, futures[future]))
+    except BaseException:
+        client.cancel(list(futures))
+        raise
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def dask_client(address: str, workers: int) -> tuple[Any, Any]:
+    """A distributed.Client (and the LocalCluster it runs on, or None for an address)."""
+    try:
+        from distributed import Client, LocalCluster  # noqa: PLC0415
+    except ImportError:
+        raise TwinInputError("needs the optional package dask[distributed]", field="--dask",
+                             expected="pip install 'twin[sweep]'") from None
+    if address == "local":
+        # 127.0.0.1 and no dashboard: nothing listens beyond this machine (the default
+        # dashboard binds all interfaces on :8787)
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               host="127.0.0.1", dashboard_address=None,
+                               worker_dashboard_address=None)
+        return Client(cluster), cluster
+    try:
+        return Client(address, timeout="10s"), None
+    except (OSError, TimeoutError) as exc:
+        raise TwinInputError(f"cannot reach the Dask scheduler ({exc})", field="--dask",
+                             expected="the address of a running scheduler") from None
+
+
+_DASK_ADDRESS = re.compile(r"^tcp://[^\s/:]+:[0-9]{1,5}$")
+
+
+def check_dask_address(address: str) -> str:
+    """``local`` or ``tcp://HOST:PORT``, else a TwinInputError naming --dask."""
+    if address == "local" or (_DASK_ADDRESS.match(address)
+                              and 0 < int(address.rsplit(":", 1)[1]) < 65536):
+        return address
+    raise TwinInputError(f"{address!r}", field="--dask",
+                         expected="local, or a scheduler address tcp://HOST:PORT")
