@@ -159,27 +159,27 @@ def expand(axes: Sequence[Axis], *, paired: bool = False) -> list[tuple[dict, di
              {a.key: a.texts[i] for a, i in zip(axes, combo, strict=True)}) for combo in combos]
 
 
-def with_values(doc: Mapping[str, Any], values: Mapping[str, Any], where: str
-                ) -> dict[str, Any]:
-    """A copy of the scenario document ``doc`` with ``values`` (field path -> value) set."""
+def with_values(doc: Mapping[str, Any], values: Mapping[str, Any]) -> dict[str, Any]:
+    """A copy of the scenario document ``doc`` with ``values`` (field path -> value) set;
+    a path the document cannot hold is a TwinInputError whose field is the path."""
     out = copy.deepcopy(dict(doc))
     for key, value in values.items():
-        _set(out, field_path(key, where), value, key, where)
+        _set(out, key, value)
     return out
 
 
-def _set(doc: dict, path: list[tuple[str, int | None]], value: Any, key: str,
-         where: str) -> None:
+def _set(doc: dict, key: str, value: Any) -> None:
     node: Any = doc
+    path = field_path(key, f"--set {key}")
     for depth, (name, index) in enumerate(path):
         last = depth == len(path) - 1
         if not isinstance(node, dict):
-            raise TwinInputError(f"{key}: a part of the path is not a table", field=where,
+            raise TwinInputError("a part of the path is not a table", field=key,
                                  expected="a path through tables to one value")
         if index is None and last:
             if isinstance(node.get(name), dict | list):
-                raise TwinInputError(f"{key} is a table or a list, not a single value",
-                                     field=where, expected="a field holding one value")
+                raise TwinInputError("is a table or a list, not a single value", field=key,
+                                     expected="a field holding one value")
             node[name] = value
             return
         if index is None:
@@ -188,8 +188,9 @@ def _set(doc: dict, path: list[tuple[str, int | None]], value: Any, key: str,
         items = node.get(name)
         if not isinstance(items, list) or index > len(items):
             count = len(items) if isinstance(items, list) else 0
-            raise TwinInputError(f"{key}: the scenario has {count} [[{name}]] entries",
-                                 field=where, expected=f"an index from 1 to {count}")
+            table = ".".join(n for n, _ in path[:depth + 1])
+            raise TwinInputError(f"the scenario has {count} [[{table}]] entries", field=key,
+                                 expected=f"an index from 1 to {count}")
         if last:
             items[index - 1] = value
             return
@@ -218,9 +219,8 @@ def prepare_cases(scenario_file: Path, doc: Mapping[str, Any], axes: Sequence[Ax
     parts: dict = {}  # the checks' memo: equal machine, operator, soil fields checked once
     cases = []
     for index, (values, texts) in enumerate(grid):
-        where = "--set " + ", ".join(f"{k}={v}" for k, v in texts.items())
-        case_doc = with_values(doc, values, where)
         try:
+            case_doc = with_values(doc, values)
             sc = parse_scenario(case_doc, file)
             check_scenario(sc, file, parts=parts)
             seconds = duration(sc)
@@ -422,11 +422,11 @@ def _row_of(future: Any, case: Case) -> dict[str, Any]:
 def _stop_pool(pool: ProcessPoolExecutor) -> None:
     """Cancel what has not started and end the workers now (they ignore SIGINT)."""
     processes = list(getattr(pool, "_processes", {}).values())  # no public handle in 3.11
-    pool.shutdown(wait=False, cancel_futures=True)
     for p in processes:
         p.terminate()
-    for p in processes:
-        p.join(timeout=10)
+    # the pool's manager thread sees them end and reaps them: wait for it, as two threads
+    # reaping one process at once can leave it listed as running
+    pool.shutdown(wait=True, cancel_futures=True)
 
 
 def run_dask(cases: Sequence[Case], scenario_file: str, on_result: OnResult, *,

@@ -1,0 +1,222 @@
+"""``twin sweep``: the table, the refusals (one line, exit 2, nothing written), the backends
+giving the same figures, a diverged case, Ctrl-C. Every case is 0.05 s of Table 7.10."""
+
+import csv
+import json
+import multiprocessing
+
+import pytest
+
+import twin.sweep
+from twin.cli import main
+from twin.resources import bundled_path
+
+TABLE = bundled_path("scenarios", "table-7-10-duty-cycle.toml")
+SHORT = ["--duration-s", "0.05", "--quiet"]
+#: figures that measure the computer, not the machine
+WALL_TIME = ("wall_time_s", "realtime_factor")
+
+
+def _rows(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _figures(rows):
+    return [{k: v for k, v in r.items() if k not in WALL_TIME} for r in rows]
+
+
+def _sweep(*args):
+    return main(["sweep", str(TABLE), *SHORT, *args])  # a later --duration-s wins
+
+
+def test_a_grid_gives_one_row_per_case_with_the_swept_keys_first(tmp_path, capsys):
+    out = tmp_path / "sweep.csv"
+    assert _sweep("--set", "engine.speed_rpm=1000,1500", "--set", "soil.type=none,clay",
+                  "-o", str(out), "--workers", "1") == 0
+    rows = _rows(out)
+    assert [(r["engine.speed_rpm"], r["soil.type"]) for r in rows] == [
+        ("1000", "none"), ("1000", "clay"), ("1500", "none"), ("1500", "clay")]
+    columns = list(rows[0])
+    assert columns[:2] == ["engine.speed_rpm", "soil.type"] and columns[-1] == "status"
+    assert {"t_end_s", "e_engine_kj", "p_peak_bar", "realtime_factor"} <= set(columns)
+    assert all(r["status"] == "complete" and float(r["t_end_s"]) == 0.05 for r in rows)
+    # the engine speed reaches the run: more energy per time at 1500 r/min? at least different
+    assert rows[0]["e_engine_kj"] != rows[2]["e_engine_kj"]
+    assert "4 cases, 4 complete (serial" in capsys.readouterr().out
+    assert not (tmp_path / "sweep.csv.part").exists()
+
+
+def test_zip_pairs_and_json_is_one_strict_object(tmp_path, capsys):
+    out = tmp_path / "sweep.csv"
+    assert _sweep("--set", "engine.speed_rpm=1000,1500", "--set", "run.macro_step_ms=1,0.5",
+                  "--zip", "-o", str(out), "--workers", "1", "--json") == 0
+    data = json.loads(capsys.readouterr().out)  # fc_dp_mean_bar is NaN here: null in JSON
+    assert data["cases"] == 2 and data["complete"] == 2 and data["output"] == str(out)
+    assert [(r["engine.speed_rpm"], r["run.macro_step_ms"]) for r in data["rows"]] == [
+        (1000, 1), (1500, 0.5)]
+    assert data["rows"][0]["fc_dp_mean_bar"] is None
+    assert [r["engine.speed_rpm"] for r in _rows(out)] == ["1000", "1500"]
+
+
+def test_a_cached_machine_and_circuit_give_the_figures_of_a_fresh_build(tmp_path):
+    from twin.cosim import TwinModel, simulate
+    from twin.scenario import load_scenario
+
+    out = tmp_path / "sweep.csv"
+    assert _sweep("--set", "engine.speed_rpm=1200,1000", "-o", str(out), "--workers", "1") == 0
+    model = TwinModel.from_scenario(load_scenario(TABLE), str(TABLE))  # no memo
+    _, summary = simulate(model, duration=0.05)
+    fresh = {k: repr(float(v)) for k, v in summary.to_json().items()
+             if k not in (*WALL_TIME, "status")}
+    row = _rows(out)[1]  # 1000 r/min: the scenario's own speed, built second
+    assert {k: row[k] for k in fresh} == fresh
+
+
+def test_serial_and_two_worker_processes_give_identical_figures(tmp_path):
+    serial, pool = tmp_path / "serial.csv", tmp_path / "pool.csv"
+    grid = ["--set", "engine.speed_rpm=1000,1400,1800", "--set", "soil.type=none"]
+    assert _sweep(*grid, "-o", str(serial), "--workers", "1") == 0
+    assert _sweep(*grid, "-o", str(pool), "--workers", "2") == 0
+    assert _figures(_rows(serial)) == _figures(_rows(pool))
+    assert not multiprocessing.active_children()  # the pool's workers are gone
+
+
+def test_a_dask_local_cluster_gives_the_same_figures(tmp_path, capsys):
+    pytest.importorskip("distributed")
+    serial, dask = tmp_path / "serial.csv", tmp_path / "dask.csv"
+    grid = ["--set", "engine.speed_rpm=1000,1500"]
+    assert _sweep(*grid, "-o", str(serial), "--workers", "1") == 0
+    assert _sweep(*grid, "-o", str(dask), "--dask", "local", "--workers", "2") == 0
+    assert "dask local cluster (2 workers)" in capsys.readouterr().out
+    assert _figures(_rows(serial)) == _figures(_rows(dask))
+
+
+def test_without_dask_installed_dask_is_one_line(tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(__import__("sys").modules, "distributed", None)  # import fails
+    out = tmp_path / "sweep.csv"
+    assert _sweep("--set", "engine.speed_rpm=1000", "-o", str(out), "--dask", "local") == 2
+    err = capsys.readouterr().err.strip()
+    assert err == ("twin sweep: --dask: needs the optional package dask[distributed] "
+                   "(expected pip install 'twin[sweep]')")
+    assert not out.exists()
+
+
+def test_a_diverged_case_is_recorded_and_the_sweep_goes_on(tmp_path, capsys):
+    out, logs = tmp_path / "sweep.csv", tmp_path / "logs"
+    # 50 bar is below the boom's holding pressure: that case stops as diverged at once
+    assert _sweep("--set", "run.divergence_pressure_bar=50,600", "-o", str(out),
+                  "--workers", "1", "--logs", str(logs)) == 0
+    rows = _rows(out)
+    assert rows[0]["status"].startswith("diverged: hydraulic state not finite or above 50 bar")
+    assert rows[0]["t_end_s"] == "" and rows[1]["status"] == "complete"
+    assert "1 complete, 1 diverged" in capsys.readouterr().out
+    from twin.io.reader import RunLog
+    for row in rows:
+        log = RunLog.open(row["log"])
+        assert log.run_end["status"] == row["status"]
+        assert "sweep_case.toml" in log.attachments and "scenario.toml" in log.attachments
+    assert sorted(p.name for p in logs.iterdir()) == [
+        "case-0_run.divergence_pressure_bar=50.mcap",
+        "case-1_run.divergence_pressure_bar=600.mcap"]
+    assert RunLog.open(rows[1]["log"]).attachments["sweep_case.toml"].data == \
+        b"run.divergence_pressure_bar = 600\n"
+
+
+@pytest.mark.parametrize("sets,field", [
+    (["engine.speed_rpm=1000,5000"], "--set engine.speed_rpm=5000: engine.speed_rpm:"),
+    (["engine.speed_rmp=1000"], "--set engine.speed_rmp=1000: engine.speed_rmp: unknown key"),
+    (["soil.type=clay,peat"], "--set soil.type=peat: soil.type: unknown soil type"),
+    (["initial.boom_mm=1900,2900"], "--set initial.boom_mm=2900: initial.boom_mm:"),  # stroke
+    (["engine=3"], "--set engine=3: engine: is a table"),
+    (["operator.valve[4].time_s=1"], "--set operator.valve[4].time_s=1: operator.valve[4]"),
+    (["run.macro_step_ms=5", "engine.speed_rpm=1000"],  # log rate above the step rate
+     "--set run.macro_step_ms=5, engine.speed_rpm=1000: run.log_rate_hz above"),
+    (["run.macro_step_ms=1,10", "run.log_rate_hz=100", "--duration-s=0.005"],  # < 1 step
+     "--set run.macro_step_ms=10, run.log_rate_hz=100: --duration-s: duration 0.005 s"),
+])
+def test_a_bad_case_is_one_line_naming_the_scenario_the_set_and_the_field(
+        tmp_path, capsys, sets, field):
+    out, logs = tmp_path / "sweep.csv", tmp_path / "logs"
+    out.write_text("an older table")
+    args = [a for s in sets for a in ((s,) if s.startswith("--") else ("--set", s))]
+    assert _sweep(*args, "-o", str(out), "--force", "--logs", str(logs)) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert err.startswith(f"twin sweep: {TABLE}: {field}")
+    assert out.read_text() == "an older table" and not logs.exists()  # nothing written
+
+
+@pytest.mark.parametrize("args,says", [
+    (["--set", "engine.speed_rpm=", ], "--set engine.speed_rpm=: no values"),
+    (["--set", "a=1", "--set", "a=2"], "--set a: the same field is swept twice"),
+    (["--set", "a=1,2", "--set", "b=1", "--zip"], "--zip: the lists differ in length"),
+    (["--set", "engine.speed_rpm=1000", "--workers", "0"], "--workers: 0 (expected 1 or more"),
+    (["--set", "engine.speed_rpm=1000", "--dask", "tcp://nowhere"], "--dask: 'tcp://nowhere'"),
+    (["--set", "engine.speed_rpm=1000", "--dask", "tcp://h:1", "--workers", "2"],
+     "--workers: a running Dask cluster has its own workers"),
+])
+def test_bad_options_are_one_line(tmp_path, capsys, args, says):
+    out = tmp_path / "sweep.csv"
+    assert _sweep(*args, "-o", str(out)) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith(f"twin sweep: {says}")
+    assert not out.exists()
+
+
+def test_an_existing_table_or_log_needs_force(tmp_path, capsys):
+    out, logs = tmp_path / "sweep.csv", tmp_path / "logs"
+    out.write_text("an older table")
+    grid = ["--set", "engine.speed_rpm=1000", "--workers", "1"]
+    assert _sweep(*grid, "-o", str(out)) == 2
+    assert "output exists (expected a new file name, or --force)" in capsys.readouterr().err
+    assert out.read_text() == "an older table"
+    assert _sweep(*grid, "-o", str(tmp_path / "sweep.txt")) == 2
+    assert "must be a .csv file" in capsys.readouterr().err
+    logs.mkdir()
+    (logs / "case-0_engine.speed_rpm=1000.mcap").write_text("an older log")
+    new = tmp_path / "new.csv"
+    assert _sweep(*grid, "-o", str(new), "--logs", str(logs)) == 2
+    assert "case-0_engine.speed_rpm=1000.mcap: --logs: output exists" in capsys.readouterr().err
+    assert not new.exists()
+    assert _sweep(*grid, "-o", str(out), "--force", "--logs", str(logs)) == 0
+    assert _rows(out)[0]["status"] == "complete"
+    from twin.io.reader import RunLog
+    assert RunLog.open(logs / "case-0_engine.speed_rpm=1000.mcap").complete
+
+
+def test_ctrl_c_keeps_the_finished_cases_and_marks_the_rest(tmp_path, capsys, monkeypatch):
+    real = twin.sweep.run_case
+
+    def stopped_at_the_second(case, scenario_file):
+        if case.index == 1:
+            raise KeyboardInterrupt  # what Ctrl-C does in the middle of a case
+        return real(case, scenario_file)
+
+    monkeypatch.setattr(twin.sweep, "run_case", stopped_at_the_second)
+    out = tmp_path / "sweep.csv"
+    assert _sweep("--set", "engine.speed_rpm=1000,1200,1400", "-o", str(out),
+                  "--workers", "1") == 130
+    assert [r["status"] for r in _rows(out)] == ["complete", "interrupted", "interrupted"]
+    assert _rows(out)[0]["t_end_s"] == "0.05"
+    assert "1 complete, 2 interrupted" in capsys.readouterr().out
+
+
+def test_an_interrupted_pool_stops_its_workers(tmp_path):
+    from twin.scenario import scenario_document
+    from twin.sweep import parse_axis, prepare_cases, run_process_pool
+
+    axes = [parse_axis("engine.speed_rpm=1000,1100,1200,1300,1400,1500")]
+    cases = prepare_cases(TABLE, scenario_document(TABLE), axes, paired=False,
+                          duration=lambda sc: 0.5)
+    seen = []
+
+    def ctrl_c_after_the_first(index, row):
+        seen.append(row["status"])
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_process_pool(cases, str(TABLE), ctrl_c_after_the_first, workers=2)
+    assert seen == ["complete"]
+    left = [(p.name, p.pid, p.exitcode) for p in multiprocessing.active_children()]
+    assert not left  # terminated, not left running the rest
