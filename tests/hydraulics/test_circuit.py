@@ -159,3 +159,11 @@ def test_cylinder_extends_at_the_rate_the_valve_delivers():
     assert np.mean(y["bench.force"][last]) - 20e3 == pytest.approx(500.0 * dv / 1.0, abs=100.0)
     eb = ci.energy_balance(c, tr)
     assert abs(eb["closure"]) < 0.01
+
+
+def test_the_compiled_code_cache_is_kept_while_another_process_probes_it(tmp_path, monkeypatch):
+    # sweep workers start together: a probe file of a shared name, made or removed by
+    # another process at the same moment, sent one of them to an empty cache in /tmp
+    monkeypatch.setenv("TWIN_CACHE_DIR", str(tmp_path))
+    (tmp_path / ".probe").mkdir()  # another process's probe in the way, at its worst
+    assert ci._cache_dir() == tmp_path

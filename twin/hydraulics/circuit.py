@@ -779,7 +779,9 @@ def _cache_dir() -> Path:
     path = Path(base)
     try:
         path.mkdir(parents=True, exist_ok=True)
-        probe = path / ".probe"
+        # one probe per process: with a shared name, sweep workers starting together removed
+        # each other's probe, and the loser fell back to an empty cache (~20 s of C compiling)
+        probe = path / f".probe.{os.getpid()}"
         probe.write_text("")
         probe.unlink()
         return path
