@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import copy
 import itertools
+import logging
 import math
 import os
 import re
@@ -362,16 +363,22 @@ def _ignored_while_closing() -> AbstractContextManager:
 
 
 def _interruptible(guard: Callable[[], AbstractContextManager]) -> AbstractContextManager:
-    """``guard()`` where Ctrl-C reaches this process; nothing in a pool worker, which ignores
-    SIGINT (the parent stops it): a handler set there would turn the terminal's Ctrl-C into
-    an interrupt of the worker's case."""
-    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    """``guard()`` where Ctrl-C reaches this process as KeyboardInterrupt; nothing in a pool
+    worker (:func:`_worker_ignores_sigint`; the parent stops it): a handler set there would
+    turn the terminal's Ctrl-C into an interrupt of the worker's case."""
+    if signal.getsignal(signal.SIGINT) in (signal.SIG_IGN, _sigint_in_worker):
         return nullcontext()
     return guard()
 
 
-def _ignore_sigint() -> None:  # pragma: no cover - runs in the pool's worker processes
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+def _sigint_in_worker(signum: int, frame: Any) -> None:  # pragma: no cover - in workers
+    """A pool worker's SIGINT handler: nothing (the parent ends the worker). A handler, not
+    SIG_IGN, because an ignored signal stays ignored in what the worker starts: a C compiler
+    started by the worker went on for ~20 s after Ctrl-C."""
+
+
+def _worker_ignores_sigint() -> None:  # pragma: no cover - runs in the pool's workers
+    signal.signal(signal.SIGINT, _sigint_in_worker)
 
 
 # ============================================================================================
@@ -399,7 +406,7 @@ def run_process_pool(cases: Sequence[Case], scenario_file: str, on_result: OnRes
     At KeyboardInterrupt the workers are stopped and the interrupt goes on."""
     import multiprocessing  # noqa: PLC0415
 
-    pool = ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint,
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=_worker_ignores_sigint,
                                mp_context=multiprocessing.get_context("spawn"))
     try:
         futures = {pool.submit(run_case, case, scenario_file): case for case in cases}
@@ -462,8 +469,13 @@ def dask_client(address: str, workers: int) -> tuple[Any, Any]:
         # dashboard binds all interfaces on :8787)
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                host="127.0.0.1", dashboard_address=None,
-                               worker_dashboard_address=None)
-        return Client(cluster), cluster
+                               worker_dashboard_address=None,
+                               silence_logs=logging.ERROR)  # not a warning per cancelled case
+        client = Client(cluster)
+        # the workers are in the terminal's process group: Ctrl-C is for this process to
+        # handle (it closes the cluster), not a traceback from each worker
+        client.run(_worker_ignores_sigint)
+        return client, cluster
     try:
         return Client(address, timeout="10s"), None
     except (OSError, TimeoutError) as exc:
