@@ -160,9 +160,10 @@ class TwinModel:
         limits, reach, strokes, soil type).
 
         ``parts``: a memo the caller keeps between builds (a sweep's worker does). The
-        machine and the circuit are read-only, so scenarios naming the same machine and
-        circuit fields share them: the circuit is ~80 % of a build (~0.3 s CPU, more on a
-        first C compilation)."""
+        machine, the circuit and the operator's plan are read-only, so scenarios with the same
+        machine, circuit or operator fields share them: the circuit is ~80 % of a valve-table
+        build (~0.3 s CPU, ~20 s more on a first C compilation), the tip-space plan of a
+        dig cycle ~2.5 s (an inverse kinematics solve every 50 ms of the trajectory)."""
         base = _base_dir(scenario_file, base_dir)
         machine = _scenario_machine(sc, scenario_file, base, parts)
         circuit = _memo(parts, ("circuit", _machine_key(sc, base), _circuit_key(sc, base)),
@@ -171,8 +172,9 @@ class TwinModel:
                                  log_rate_hz=sc.run.log_rate_hz,
                                  max_pressure=sc.run.divergence_pressure_bar * 1e5)
         engine = _scenario_engine(sc, scenario_file, base)
-        operator = make_operator(machine, circuit, sc, scenario_file)
-        q0 = initial_pose(machine, sc, scenario_file, getattr(operator, "plan", None))
+        plan = _memo(parts, _plan_key(sc, base), lambda: operator_plan(machine, sc, scenario_file))
+        operator = make_operator(machine, circuit, sc, scenario_file, plan=plan)
+        q0 = initial_pose(machine, sc, scenario_file, plan)
         soil, terrain, setup = make_soil(sc, scenario_file)
         return cls(machine, circuit, settings, engine_speed=sc.engine.speed_rpm * RPM,
                    engine=engine, operator=operator, q0=q0, soil=soil, terrain=terrain,
@@ -196,9 +198,9 @@ def check_scenario(sc: Scenario, scenario_file: str | None = None,
           lambda: _circuit_parameters(sc, scenario_file, base))
     _memo(parts, ("engine", sc.engine.model, _path_or_none(sc.engine.params, base)),
           lambda: _scenario_engine(sc, scenario_file, base))
-    key = (_machine_key(sc, base), sc.operator.model_dump_json(), sc.initial.model_dump_json())
-    _memo(parts, ("pose", *key), lambda: initial_pose(
-        machine, sc, scenario_file, operator_plan(machine, sc, scenario_file)))
+    plan = _memo(parts, _plan_key(sc, base), lambda: operator_plan(machine, sc, scenario_file))
+    _memo(parts, ("pose", *_plan_key(sc, base), sc.initial.model_dump_json()),
+          lambda: initial_pose(machine, sc, scenario_file, plan))
     _memo(parts, ("soil", sc.soil.model_dump_json(), sc.terrain.model_dump_json()),
           lambda: make_soil(sc, scenario_file))
 
@@ -219,6 +221,10 @@ def _base_dir(scenario_file: str | None, base_dir: Path | None) -> Path:
 
 def _machine_key(sc: Scenario, base: Path) -> tuple:
     return (_path_or_none(sc.machine.urdf, base), _path_or_none(sc.machine.machine, base))
+
+
+def _plan_key(sc: Scenario, base: Path) -> tuple:
+    return ("plan", _machine_key(sc, base), sc.operator.model_dump_json())
 
 
 def _circuit_key(sc: Scenario, base: Path) -> tuple:
@@ -385,13 +391,15 @@ def flow_gains(circuit: Circuit) -> FlowGain:
     return FlowGain(x, area, vp.spool_stroke, margin, vp.cd_max, circuit.oil.rho)
 
 
-def make_operator(machine: Machine, circuit: Circuit, sc: Scenario, file: str | None) -> Any:
+def make_operator(machine: Machine, circuit: Circuit, sc: Scenario, file: str | None, *,
+                  plan: Callable[[float], tuple[np.ndarray, np.ndarray]] | None = None) -> Any:
+    """The scenario's operator; ``plan``: its :func:`operator_plan` if already made."""
     op = sc.operator
     funcs = machine.cylinder_names
     if op.kind == "valve-table":
         tables = {v.function: (v.time_s, [o / 100.0 for o in v.opening_pct]) for v in op.valve}
         return ValveTableOperator(funcs, tables)
-    plan = operator_plan(machine, sc, file)
+    plan = plan if plan is not None else operator_plan(machine, sc, file)
     gain = flow_gains(circuit)
     cp = machine.cylinder_params
     frac_max = min(1.0, op.pilot_max_bar * 1e5 / circuit.valve.spool_full_stroke_pilot)

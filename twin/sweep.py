@@ -10,9 +10,10 @@ any run starts, then runs through :meth:`twin.cosim.TwinModel.from_scenario` and
 swept values and a status: ``complete``, ``diverged: ...``, ``error: ...`` or ``interrupted``.
 
 The model is deterministic, so a case's figures do not depend on where it ran (only the wall
-time and the real-time factor do). Each worker process keeps the machine and circuit it
-built (:data:`_WORKER_PARTS`): cases that differ in other fields (engine speed, soil,
-operator, run settings) skip ~80 % of a model build.
+time and the real-time factor do). Each worker process keeps the machine, circuits and
+operator plans it built (:data:`_WORKER_PARTS`): a case whose circuit and operator fields
+are those of an earlier case skips most of its model build (~0.25 s of ~0.3 s for Table
+7.10, ~2.5 s of ~2.6 s for a dig cycle's tip-space plan).
 """
 
 from __future__ import annotations
@@ -217,13 +218,14 @@ def prepare_cases(scenario_file: Path, doc: Mapping[str, Any], axes: Sequence[Ax
     _check_base(doc, file, [a.key for a in axes])
     grid = expand(axes, paired=paired)
     width = len(str(max(len(grid) - 1, 0)))
-    parts: dict = {}  # the checks' memo: equal machine, operator, soil fields checked once
     cases = []
     for index, (values, texts) in enumerate(grid):
         try:
             case_doc = with_values(doc, values)
             sc = parse_scenario(case_doc, file)
-            check_scenario(sc, file, parts=parts)
+            # the memo: equal machine, operator, soil fields are checked once, and a serial
+            # sweep (this process) then runs with the machine and plans made here
+            check_scenario(sc, file, parts=_WORKER_PARTS)
             seconds = duration(sc)
         except TwinInputError as exc:
             raise _blamed(exc, file, texts) from None
@@ -273,10 +275,11 @@ def log_name(index: int, width: int, texts: Mapping[str, str]) -> str:
 # ============================================================================================
 # one case (in a worker process, a Dask worker, or in this process)
 
-#: a worker's memo of machines and circuits (see TwinModel.from_scenario), per process
+#: a process's memo of machines, circuits, operator plans and checks made (see
+#: TwinModel.from_scenario and check_scenario)
 _WORKER_PARTS: dict = {}
-#: entries kept at most: each circuit holds its CasADi functions (~10 MB)
-_MAX_WORKER_PARTS = 16
+#: entries kept at most (then it starts anew): a circuit holds its CasADi functions (MBs)
+_MAX_WORKER_PARTS = 64
 
 
 def run_case(case: Case, scenario_file: str) -> dict[str, Any]:

@@ -220,3 +220,22 @@ def test_an_interrupted_pool_stops_its_workers(tmp_path):
     assert seen == ["complete"]
     left = [(p.name, p.pid, p.exitcode) for p in multiprocessing.active_children()]
     assert not left  # terminated, not left running the rest
+
+
+def test_a_shared_tip_space_plan_gives_the_figures_of_a_fresh_build(tmp_path):
+    # the dig cycle's plan (an IK solve every 50 ms) is made once for both engine speeds
+    from twin.cosim import TwinModel, simulate
+    from twin.scenario import parse_scenario, scenario_document
+
+    dig = bundled_path("scenarios", "dig-clay-1500rpm.toml")
+    out = tmp_path / "sweep.csv"
+    assert main(["sweep", str(dig), *SHORT, "--set", "engine.speed_rpm=1500,1700",
+                 "-o", str(out), "--workers", "1"]) == 0
+    doc = scenario_document(dig)
+    doc["engine"]["speed_rpm"] = 1700
+    model = TwinModel.from_scenario(parse_scenario(doc, str(dig)), str(dig))  # no memo
+    _, summary = simulate(model, duration=0.05)
+    fresh = {k: repr(float(v)) for k, v in summary.to_json().items()
+             if k not in (*WALL_TIME, "status")}
+    row = _rows(out)[1]
+    assert {k: row[k] for k in fresh} == fresh
