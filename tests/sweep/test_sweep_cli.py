@@ -239,3 +239,17 @@ def test_a_shared_tip_space_plan_gives_the_figures_of_a_fresh_build(tmp_path):
              if k not in (*WALL_TIME, "status")}
     row = _rows(out)[1]
     assert {k: row[k] for k in fresh} == fresh
+
+
+def test_a_running_dask_scheduler_is_used_by_its_address(tmp_path, capsys):
+    distributed = pytest.importorskip("distributed")
+    out = tmp_path / "sweep.csv"
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                  host="127.0.0.1", dashboard_address=None,
+                                  worker_dashboard_address=None) as cluster:
+        address = cluster.scheduler_address
+        assert address.startswith("tcp://127.0.0.1:")
+        assert _sweep("--set", "engine.speed_rpm=1000,1300", "-o", str(out),
+                      "--dask", address) == 0
+    assert f"(dask {address}" in capsys.readouterr().out
+    assert [r["status"] for r in _rows(out)] == ["complete", "complete"]
