@@ -62,7 +62,7 @@ def execute(args: argparse.Namespace) -> int:
     _check_workers(args.workers, address)
     out = Path(args.output)
     check_output(out, field="-o", force=args.force, suffix=".csv", inputs={"scenario": path})
-    log_dir = _checked_log_dir(Path(args.logs)) if args.logs else None
+    log_dir = _checked_log_dir(Path(args.logs), out) if args.logs else None
     cases = sweep.prepare_cases(
         path, doc, axes, paired=args.zip, log_dir=log_dir,
         duration=lambda sc: _checked_duration(args.duration_s, sc.run.duration_s,
@@ -90,8 +90,12 @@ def _check_workers(workers: int | None, address: str | None) -> None:
                              expected="--workers only with --dask local or without --dask")
 
 
-def _checked_log_dir(folder: Path) -> Path:
-    """The --logs folder: an existing folder, or one that can be made (made after the checks)."""
+def _checked_log_dir(folder: Path, table: Path) -> Path:
+    """The --logs folder: an existing folder, or one that can be made (made after the checks),
+    not at the table's path (making it would take the table's place)."""
+    if table.absolute() in (folder.absolute(), *folder.absolute().parents):
+        raise TwinInputError("is where the sweep table goes", file=folder, field="--logs",
+                             expected="a folder apart from -o")
     existing = next(f for f in (folder, *folder.parents) if f.exists())
     if not existing.is_dir():
         raise TwinInputError("is a file", file=existing, field="--logs",
