@@ -26,6 +26,7 @@ import os
 import re
 import signal
 import tomllib
+import uuid
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import AbstractContextManager, nullcontext
@@ -225,7 +226,7 @@ def prepare_cases(scenario_file: Path, doc: Mapping[str, Any], axes: Sequence[Ax
             sc = parse_scenario(case_doc, file)
             # the memo: equal machine, operator, soil fields are checked once, and a serial
             # sweep (this process) then runs with the machine and plans made here
-            check_scenario(sc, file, parts=_WORKER_PARTS)
+            check_scenario(sc, file, parts=_worker_parts())
             seconds = duration(sc)
         except TwinInputError as exc:
             raise _blamed(exc, file, texts) from None
@@ -282,6 +283,13 @@ _WORKER_PARTS: dict = {}
 _MAX_WORKER_PARTS = 64
 
 
+def _worker_parts() -> dict:
+    """This process's memo, emptied first when it holds more than its bound."""
+    if len(_WORKER_PARTS) > _MAX_WORKER_PARTS:
+        _WORKER_PARTS.clear()
+    return _WORKER_PARTS
+
+
 def run_case(case: Case, scenario_file: str) -> dict[str, Any]:
     """Run one case: its row (the swept values, the summary's figures, ``status`` and
     ``log``). A divergence or an error ends the case, not the sweep."""
@@ -292,10 +300,8 @@ def run_case(case: Case, scenario_file: str) -> dict[str, Any]:
     recorder = None
     try:
         sc = parse_scenario(case.doc, scenario_file)
-        if len(_WORKER_PARTS) > _MAX_WORKER_PARTS:
-            _WORKER_PARTS.clear()
         with _interruptible(_held_while_building):
-            model = TwinModel.from_scenario(sc, scenario_file, parts=_WORKER_PARTS)
+            model = TwinModel.from_scenario(sc, scenario_file, parts=_worker_parts())
         recorder = _recorder(case, model)
         _, summary = simulate(model, on_sample=recorder, duration=case.duration_s)
         row |= {k: _plain(v) for k, v in summary.to_json().items()}
@@ -445,9 +451,11 @@ def run_dask(cases: Sequence[Case], scenario_file: str, on_result: OnResult, *,
     processes on 127.0.0.1, no dashboard) or a scheduler's ``tcp://host:port``."""
     client, cluster = dask_client(address, workers)
     futures: dict[Any, Case] = {}
+    sweep_id = uuid.uuid4().hex[:12]  # task keys are the scheduler's: one sweep's are its own
     try:
         futures |= {client.submit(run_case, case, scenario_file, pure=False,
-                                 key=f"twin-sweep-case-{case.index}"): case for case in cases}
+                                  key=f"twin-sweep-{sweep_id}-case-{case.index}"): case
+                    for case in cases}
         from distributed import as_completed as dask_completed  # noqa: PLC0415
         for future in dask_completed(futures):
             on_result(futures[future].index, _row_of(future, futures[future]))
