@@ -200,6 +200,10 @@ def _counts(rows: list[dict[str, Any]]) -> dict[str, int]:
     return {k: sum(r["status"].split(":")[0] == k for r in rows) for k in kinds}
 
 
+#: cases that did not complete listed on the terminal at most (all are in the table)
+_LISTED = 20
+
+
 def _report(args: argparse.Namespace, scenario: Path, out: Path, cases: list[Case],
             rows: list[dict[str, Any]], backend: str, wall_s: float) -> None:
     counts = _counts(rows)
@@ -210,9 +214,11 @@ def _report(args: argparse.Namespace, scenario: Path, out: Path, cases: list[Cas
         return
     told = ", ".join(f"{n} {k}" for k, n in counts.items() if n)
     print(f"{scenario.name}: {len(rows)} cases, {told} ({backend}, {wall_s:.1f} s)")
-    for case, row in zip(cases, rows, strict=True):
-        if row["status"] != "complete":
-            print(f"  case {case.index} ({case.label()}): {row['status']}")
+    unfinished = [(c, r) for c, r in zip(cases, rows, strict=True) if r["status"] != "complete"]
+    for case, row in unfinished[:_LISTED]:
+        print(f"  case {case.index} ({case.label()}): {row['status']}")
+    if len(unfinished) > _LISTED:
+        print(f"  ... and {len(unfinished) - _LISTED} more cases not complete (see the table)")
     print(f"  table: {out}")
     if args.logs:
         print(f"  logs: {args.logs}")
