@@ -44,7 +44,7 @@ def test_a_grid_gives_one_row_per_case_with_the_swept_keys_first(tmp_path, capsy
     # the engine speed reaches the run: more energy per time at 1500 r/min? at least different
     assert rows[0]["e_engine_kj"] != rows[2]["e_engine_kj"]
     assert "4 cases, 4 complete (serial" in capsys.readouterr().out
-    assert not (tmp_path / "sweep.csv.part").exists()
+    assert not list(tmp_path.glob("*.part"))
 
 
 def test_zip_pairs_and_json_is_one_strict_object(tmp_path, capsys):
@@ -254,3 +254,19 @@ def test_a_running_dask_scheduler_is_used_by_its_address(tmp_path, capsys):
                       "--dask", address) == 0
     assert f"(dask {address}" in capsys.readouterr().out
     assert [r["status"] for r in _rows(out)] == ["complete", "complete"]
+
+
+def test_a_stopped_workers_partial_log_is_removed_whatever_its_pid(tmp_path):
+    """A pool worker writes LOG.<its pid>.part; the parent, with another pid, still finds it
+    after Ctrl-C, and leaves anything else of that name alone."""
+    from twin.commands.sweep import _remove_partial_log
+
+    log = tmp_path / "case-1.mcap"
+    worker_part = tmp_path / "case-1.mcap.4242.part"
+    worker_part.write_bytes(b"partial")
+    other = tmp_path / "case-1.mcap.notes.part"
+    other.write_text("user's")
+    folder = tmp_path / "case-1.mcap.77.part"
+    folder.mkdir()
+    _remove_partial_log(log)
+    assert not worker_part.exists() and other.exists() and folder.is_dir()

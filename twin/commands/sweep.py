@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import glob
 import os
 import signal
 import time
@@ -21,7 +22,7 @@ from typing import TYPE_CHECKING, Any
 
 from twin.commands import jsonout
 from twin.errors import TwinInputError
-from twin.outputs import check_output, part_path, written_atomically
+from twin.outputs import PART_SUFFIX, check_output, written_atomically
 
 if TYPE_CHECKING:  # pragma: no cover
     from twin.sweep import Case
@@ -75,7 +76,7 @@ def execute(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     rows, interrupted = _run(cases, str(path), address, workers,
                              quiet=args.quiet or args.json)
-    _write_table(out, cases, rows)
+    _write_table(out, cases, rows, force=args.force)
     _report(args, path, out, cases, rows, backend, time.perf_counter() - start)
     if interrupted:
         return 130
@@ -162,9 +163,16 @@ def _run(cases: list[Case], scenario: str, address: str | None, workers: int, *,
 
 
 def _remove_partial_log(log: Path | None) -> None:
-    """The unfinished log a stopped worker left (never a folder the user made there)."""
-    if log is not None and part_path(log).is_file():
-        part_path(log).unlink(missing_ok=True)
+    """The unfinished log a stopped worker left (never a folder the user made there).
+
+    The temporary name carries the writer's process id (:func:`twin.outputs.part_path`),
+    which is the worker's, not this process's: any ``LOG.<pid>.part`` of the case goes."""
+    if log is None:
+        return
+    for part in log.parent.glob(f"{glob.escape(log.name)}.*{PART_SUFFIX}"):
+        pid = part.name[len(log.name) + 1:-len(PART_SUFFIX)]
+        if pid.isdigit() and part.is_file() and not part.is_symlink():
+            part.unlink(missing_ok=True)
 
 
 def _columns(cases: list[Case], rows: list[dict[str, Any]]) -> list[str]:
@@ -177,9 +185,10 @@ def _columns(cases: list[Case], rows: list[dict[str, Any]]) -> list[str]:
     return swept + list(figures) + tail
 
 
-def _write_table(out: Path, cases: list[Case], rows: list[dict[str, Any]]) -> None:
+def _write_table(out: Path, cases: list[Case], rows: list[dict[str, Any]], *,
+                 force: bool) -> None:
     columns = _columns(cases, rows)
-    with written_atomically(out) as part, part.open("w", newline="") as f:
+    with written_atomically(out, replace=force) as part, part.open("w", newline="") as f:
         writer = csv.writer(f, lineterminator="\n")
         writer.writerow(columns)
         for row in rows:
