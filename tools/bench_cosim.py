@@ -6,7 +6,8 @@ For the Table 7.10 cycle and the clay dig cycle (1500 r/min) it runs, in the sam
 the co-simulation alone, and with the 1 kHz MCAP log; it reports the real-time factor
 (simulated time / wall time) of each and the cost ratio of logging. ``--profile`` adds a
 cProfile breakdown of one logged run grouped by subsystem (hydraulic step, mechanics, soil,
-logging, operator, bookkeeping). Timings on a shared 2-core machine vary by ~20 %.
+logging, operator, bookkeeping). Timings on a shared 2-core machine vary by ~20 %; the CPU
+time per simulated second (time.process_time) is steadier than the wall time.
 """
 
 from __future__ import annotations
@@ -33,19 +34,20 @@ GROUPS = (
 )
 
 
-def run(name: str, duration: float | None, log: bool) -> tuple[float, float]:
+def run(name: str, duration: float | None, log: bool) -> tuple[float, float, float]:
+    """Simulated time, wall time and CPU time (s) of one run (model building excluded)."""
     path = bundled_path("scenarios", name)
     model = TwinModel.from_scenario(load_scenario(path), str(path))
     rec = None
     with tempfile.TemporaryDirectory() as tmp:
         if log:
             rec = RunRecorder(Path(tmp) / "run.mcap", model)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         state, _ = simulate(model, on_sample=rec, duration=duration)
-        wall = time.perf_counter() - t0
         if rec is not None:
             rec.close()
-    return state.t, wall
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return state.t, wall, cpu
 
 
 def profile(name: str, duration: float | None) -> None:
@@ -74,11 +76,14 @@ def main() -> None:
     ap.add_argument("--profile", action="store_true")
     args = ap.parse_args()
     for name in SCENARIOS:
-        t_sim, wall_plain = run(name, args.duration_s, log=False)
-        _, wall_log = run(name, args.duration_s, log=True)
+        t_sim, wall_plain, cpu_plain = run(name, args.duration_s, log=False)
+        _, wall_log, cpu_log = run(name, args.duration_s, log=True)
         print(f"{name}: {t_sim:.1f} s simulated")
         print(f"  real-time factor, no log      {t_sim / wall_plain:6.2f}x  ({wall_plain:.2f} s)")
         print(f"  real-time factor, 1 kHz log   {t_sim / wall_log:6.2f}x  ({wall_log:.2f} s)")
+        # CPU time is steadier than wall time on a shared machine
+        print(f"  CPU s per simulated s, no log {cpu_plain / t_sim:7.3f}")
+        print(f"  CPU s per simulated s, log    {cpu_log / t_sim:7.3f}")
         print(f"  logging cost ratio            {wall_log / wall_plain:6.2f}")
         print(f"  goal 50x: reached {100 * (t_sim / wall_log) / 50:.0f} % of it (with log)")
         if args.profile:
