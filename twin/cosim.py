@@ -365,18 +365,23 @@ class TipPlan:
         self.t0, self.t1 = tip.t_start, tip.t_end
         spline = CubicSpline(ts, lengths, axis=0, bc_type="clamped")
         # the pieces' polynomial coefficients, evaluated by hand every macro step (scipy's
-        # PPoly call costs ~7 us of argument handling per evaluation, this ~2 us)
+        # PPoly call costs ~7 us of argument handling per evaluation), in Python floats:
+        # per piece, per cylinder (c3, c2, c1, c0). The same operations as numpy's on the
+        # (power, 3) rows, so the same values to the bit, at 3 us instead of 10 us a call.
         self._knots = [float(k) for k in spline.x]
-        self._coef = np.ascontiguousarray(np.moveaxis(spline.c, 1, 0))  # (piece, power, 3)
+        self._pieces = np.moveaxis(spline.c, 0, 2).tolist()  # (piece, cylinder, power)
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         tc = min(max(t, self.t0), self.t1)
         i = min(max(bisect.bisect_right(self._knots, tc) - 1, 0), len(self._knots) - 2)
         h = tc - self._knots[i]
-        c3, c2, c1, c0 = self._coef[i]
-        pos = ((c3 * h + c2) * h + c1) * h + c0
-        vel = (3.0 * c3 * h + 2.0 * c2) * h + c1 if self.t0 <= t <= self.t1 else np.zeros(3)
-        return pos, vel
+        piece = self._pieces[i]
+        pos = [((c3 * h + c2) * h + c1) * h + c0 for c3, c2, c1, c0 in piece]
+        if self.t0 <= t <= self.t1:
+            vel = [(3.0 * c3 * h + 2.0 * c2) * h + c1 for c3, c2, c1, _ in piece]
+        else:
+            vel = [0.0] * len(piece)
+        return np.array(pos), np.array(vel)
 
     def tip_reference(self, t: float) -> np.ndarray:
         """Planned (x, z, bucket angle) at t."""

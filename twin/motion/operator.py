@@ -88,17 +88,36 @@ class FlowGain:
         object.__setattr__(self, "_q_per_area", self.cd * float(np.sqrt(2.0 * self.margin
                                                                          / self.rho)))
 
+        # the same tables as Python float lists: the operator calls this at every macro
+        # step for every function, and a scalar np.interp costs ~5 us of call overhead
+        object.__setattr__(self, "_a_list", self._a_inc.tolist())
+        object.__setattr__(self, "_x_list", self._x_inc.tolist())
+
     def stroke_fraction(self, q: float) -> float:
         """|stroke| / full stroke for a flow |q| (m³/s), clamped to [0, 1]."""
         a_needed = abs(q) / self._q_per_area
-        a_inc, x_inc = self._a_inc, self._x_inc
+        a_inc, x_inc = self._a_list, self._x_list
         if a_needed <= a_inc[0]:
             x = x_inc[0]
         elif a_needed >= a_inc[-1]:
             x = x_inc[-1]
         else:
-            x = float(np.interp(a_needed, a_inc, x_inc))
+            x = interp_inside(a_needed, a_inc, x_inc)
         return min(max(x / self.stroke, 0.0), 1.0)
+
+
+def interp_inside(x: float, xp: Sequence[float], fp: Sequence[float]) -> float:
+    """``np.interp(x, xp, fp)`` for one x with xp[0] < x < xp[-1] (xp strictly increasing),
+    with numpy's own operations (slope (fp[j+1] - fp[j]) / (xp[j+1] - xp[j]) times
+    (x - xp[j]) plus fp[j]; fp[j] itself on a node), so the same value to the bit, in Python
+    floats (tests/cosim/test_tracking.py compares the two)."""
+    if x != x:  # NaN (np.interp gives NaN)
+        return x
+    j = bisect.bisect_right(xp, x) - 1
+    if xp[j] == x:
+        return fp[j]
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+    return slope * (x - xp[j]) + fp[j]
 
 
 @dataclass
@@ -146,37 +165,47 @@ class TrackingOperator:
         # flips the spool faster than the boom's oil column can follow
         self.hand_tau = float(hand_time_constant)
         self.anticipation = float(anticipation_s)  # s: feedforward read ahead on the plan
+        self._area_head, self._area_rod = self.area_head.tolist(), self.area_rod.tolist()
 
     def new_state(self) -> TrackingState:
         return TrackingState(np.zeros(len(self.functions)))
 
     def command(self, t: float, lengths: np.ndarray, speeds: np.ndarray,
                 state: TrackingState | None = None) -> np.ndarray:
+        # Python floats throughout (three functions: numpy's per-call overhead on 3-vectors
+        # was most of this method's ~50 us); every operation is the one numpy did element
+        # by element, so the command is the same to the bit
         l_ref, v_ref = self.plan(t)
         if self.anticipation > 0.0:  # the planned speed a moment ahead, the lengths now
             v_ref = self.plan(t + self.anticipation)[1]
-        err = l_ref - lengths
-        v_cmd = v_ref + self.k * err
+        err = [r - x for r, x in zip(l_ref.tolist(), lengths.tolist(), strict=True)]
+        k = self.k
+        v_cmd = [v + k * e for v, e in zip(v_ref.tolist(), err, strict=True)]
         if state is not None:
             dt = max(t - state.t, 0.0)
-            state.integral = np.clip(state.integral + err * dt, -self.integral_limit,
-                                     self.integral_limit)
+            lim = self.integral_limit
+            # np.clip(a, lo, hi) is min(max(a, lo), hi), NaN passed on as by max(nan, lo)
+            integral = [min(max(i + e * dt, -lim), lim)
+                        for i, e in zip(state.integral.tolist(), err, strict=True)]
+            state.integral = np.array(integral)
             state.t = t
-            v_cmd = v_cmd + self.ki * state.integral
-        out = np.empty(len(self.functions))
-        for i, v in enumerate(v_cmd):
-            if abs(v) < self.v_deadband:  # hold still: no chatter through the spool overlap
-                out[i] = 0.0
-                continue
-            # extending fills the head side, retracting fills the rod side
-            q = v * (self.area_head[i] if v >= 0 else self.area_rod[i])
-            frac = self.gains[i].stroke_fraction(q)
-            out[i] = np.sign(v) * min(frac, self.max_fraction)
+            ki = self.ki
+            v_cmd = [v + ki * i for v, i in zip(v_cmd, integral, strict=True)]
+        out = [self._stroke(i, v) for i, v in enumerate(v_cmd)]
         if state is not None and self.hand_tau > 0.0:
             # forward Euler of T_N dx/dt = u - x (dt << T_N at the 1 ms macro step)
-            if state.lever is None:
-                state.lever = out.copy()
-            else:
-                state.lever = state.lever + min(dt / self.hand_tau, 1.0) * (out - state.lever)
-            return state.lever.copy()
-        return out
+            if state.lever is not None:
+                gain = min(dt / self.hand_tau, 1.0)
+                out = [x + gain * (o - x) for x, o in zip(state.lever.tolist(), out, strict=True)]
+            state.lever = np.array(out)
+        return np.array(out)
+
+    def _stroke(self, i: int, v: float) -> float:
+        """Signed stroke fraction of function ``i`` for a commanded speed ``v`` (m/s)."""
+        if abs(v) < self.v_deadband:  # hold still: no chatter through the spool overlap
+            return 0.0
+        # extending fills the head side, retracting fills the rod side
+        q = v * (self._area_head[i] if v >= 0 else self._area_rod[i])
+        frac = self.gains[i].stroke_fraction(q)
+        sign = 1.0 if v > 0.0 else -1.0 if v < 0.0 else v  # np.sign: NaN stays NaN
+        return sign * min(frac, self.max_fraction)
