@@ -49,3 +49,16 @@ def test_overload_lugs_the_engine_down():
     for _ in range(2000):
         s, t = step(s, W1000, P.peak_torque_nm + 50.0, 1e-3, P)
     assert s.omega_rad_s < 0.5 * W1000
+
+
+def test_governor_torque_is_the_clipped_droop_line_nan_included():
+    """min(max(...)) replaced np.clip (speed): the same value everywhere, NaN passed on."""
+    import numpy as np  # noqa: PLC0415
+
+    w_set = 1500 * math.pi / 30
+    gain = P.rated_torque_nm / (P.droop * w_set)
+    for w in np.linspace(0.0, 2.0 * w_set, 2001).tolist():
+        clipped = float(np.clip(gain * (w_set * (1.0 + 0.5 * P.droop) - w), 0.0,
+                                torque_limit(w, P)))
+        assert governor_torque(w, w_set, P) == clipped
+    assert math.isnan(governor_torque(math.nan, w_set, P))

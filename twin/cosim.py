@@ -137,6 +137,11 @@ class TwinModel:
         self.force_idx = np.array([self.out_index[f"{c}.force"] for c in self.functions])
         self.loss_names = tuple(n for n in names if n.startswith("loss."))
         self.loss_idx = np.array([self.out_index[n] for n in self.loss_names])
+        # outputs the macro step reads by name, looked up once (not per step)
+        self.i_power_input = self.out_index["power.input"]
+        self.i_stored_other = self.out_index["power.stored_other"]
+        self.i_pump_torque = self.out_index["pump.torque"] if engine is not None else -1
+        self.i_dp_margin = self.out_index["dp_margin"]
         self.loss_groups = tuple(sorted({loss_group(n) for n in self.loss_names}))
         self._group_of = np.array([self.loss_groups.index(loss_group(n))
                                    for n in self.loss_names])
@@ -531,10 +536,16 @@ def _hydraulic_rest_state(model: TwinModel, mech: MechState) -> np.ndarray:
 def pilot_pressures(strokes: np.ndarray, vp: Any) -> np.ndarray:
     """Signed pilot pressures (Pa) holding the main spools at ``strokes`` (fractions of the
     stroke): p A_pilot = k x + F_preload (eq. 2.12 at rest; the spring preload only acts
-    once the spool leaves centre)."""
-    moving = strokes != 0.0
-    return np.sign(strokes) * (vp.spring_rate * np.abs(strokes) * vp.spool_stroke
-                               + vp.spring_preload * moving) / vp.pilot_area
+    once the spool leaves centre).
+
+    In Python floats, with the operations numpy did element by element (sign times
+    (k |x| stroke + preload [x != 0]) over the area; NaN stays NaN): 1.5 us instead of 7."""
+    k, stroke, preload, area = vp.spring_rate, vp.spool_stroke, vp.spring_preload, vp.pilot_area
+    out = []
+    for x in np.asarray(strokes, dtype=float).tolist():
+        sign = 1.0 if x > 0.0 else -1.0 if x < 0.0 else 0.0 if x == 0.0 else x  # as np.sign
+        out.append(sign * (k * abs(x) * stroke + preload * (1.0 if x != 0.0 else 0.0)) / area)
+    return np.array(out)
 
 
 def _settle(model: TwinModel, x: np.ndarray, u: np.ndarray, seconds: float = 0.5
@@ -577,13 +588,14 @@ def step(model: TwinModel, s: TwinState) -> TwinState:
     mech = m.step(s.mech, forces, dt, tip_force)
     e = s.energy
     # trapezoid over the step for the hydraulic powers (outputs at both ends)
-    o = model.out_index
-    e.shaft += 0.5 * dt * (y0[o["power.input"]] + y[o["power.input"]])
-    e.losses += 0.5 * dt * (y0[model.loss_idx] + y[model.loss_idx])
-    e.hyd_stored_other += 0.5 * dt * (y0[o["power.stored_other"]] + y[o["power.stored_other"]])
+    half_dt = 0.5 * dt
+    ip, io = model.i_power_input, model.i_stored_other
+    e.shaft += half_dt * (y0[ip] + y[ip])
+    e.losses += half_dt * (y0[model.loss_idx] + y[model.loss_idx])
+    e.hyd_stored_other += half_dt * (y0[io] + y[io])
     e.soil += soil_power * dt
     if model.engine is not None:
-        torque = y[o["pump.torque"]]
+        torque = y[model.i_pump_torque]
         s.omega, _ = pm.step(s.omega, model.engine_speed, torque, dt, model.engine)
         if s.omega.omega_rad_s < 0.2 * model.engine_speed:
             raise SimulationDiverged(f"engine stalled at t = {s.t:.3f} s (pump torque "
@@ -605,9 +617,13 @@ def _check_diverged(model: TwinModel, t: float, x: np.ndarray, y: np.ndarray, me
     eight ``isfinite(...).all()``: this runs at every 1 ms step); only a failure looks for
     which part it was."""
     total = x @ x + y @ y + mech.q @ mech.q + mech.v @ mech.v + omega
-    if math.isfinite(total) and np.max(np.abs(x[model.pressure_idx])) \
-            <= model.settings.max_pressure:
-        return
+    if math.isfinite(total):
+        # max |p| <= limit, as the largest and the smallest pressure (no np.abs, no np.max:
+        # 1.5 us instead of 5)
+        p = x[model.pressure_idx].tolist()
+        limit = model.settings.max_pressure
+        if max(p) <= limit and min(p) >= -limit:
+            return
     if not np.isfinite(x).all() or np.max(np.abs(x[model.pressure_idx])) \
             > model.settings.max_pressure:
         raise SimulationDiverged(f"hydraulic state not finite or above "
@@ -682,6 +698,8 @@ class _Stats:
         self.p_idx |= {f"{c}.p_rod": o[f"{c}.p_rod"] for c in model.functions}
         self.p_idx["p_supply"] = o["p_supply"]
         self.peaks = {k: s.y[i] for k, i in self.p_idx.items()}
+        self._peak_keys = tuple(self.p_idx)
+        self._peak_at = np.array(list(self.p_idx.values()), dtype=np.intp)
         self.dp_sum = 0.0
         self.dp_n = 0
         self.t_move = [math.inf, -math.inf]
@@ -692,12 +710,13 @@ class _Stats:
 
     def update(self, model: TwinModel, s: TwinState) -> None:
         y = s.y
-        for k, i in self.p_idx.items():
-            if y[i] > self.peaks[k]:
-                self.peaks[k] = y[i]
-        speeds = np.abs(s.u[model.u_speed_cyl])
-        if np.max(speeds) > 5e-3:  # m/s: a function is moving
-            self.dp_sum += y[model.out_index["dp_margin"]]
+        # one gather and Python floats: numpy scalars and np.max cost ~5 us a step here
+        peaks = self.peaks
+        for k, p in zip(self._peak_keys, y[self._peak_at].tolist(), strict=True):
+            if p > peaks[k]:
+                peaks[k] = p
+        if max(abs(v) for v in s.u[model.u_speed_cyl].tolist()) > 5e-3:  # m/s: moving
+            self.dp_sum += y[model.i_dp_margin]
             self.dp_n += 1
             self.t_move[0] = min(self.t_move[0], s.t)
             self.t_move[1] = s.t

@@ -81,7 +81,9 @@ def governor_torque(omega: float, omega_set: float, p: PrimeMoverParams) -> floa
     """Engine torque from the droop governor, limited by the full-load curve (N m)."""
     gain = p.rated_torque_nm / (p.droop * omega_set)
     omega_no_load = omega_set * (1.0 + 0.5 * p.droop)
-    return float(np.clip(gain * (omega_no_load - omega), 0.0, torque_limit(omega, p)))
+    # min(max(...)) is np.clip's operation (NaN passed on too) at a tenth of its cost on a
+    # scalar: this runs at every 1 ms macro step
+    return float(min(max(gain * (omega_no_load - omega), 0.0), torque_limit(omega, p)))
 
 
 @dataclass
