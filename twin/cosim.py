@@ -184,6 +184,16 @@ class TwinModel:
                    engine=engine, operator=operator, q0=q0, soil=soil, terrain=terrain,
                    contact_setup=setup, scenario=sc, scenario_file=scenario_file)
 
+    def outputs(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Circuit outputs y(x, u), a new array. Through the compiled function's own input
+        buffers when it has them (the macro step calls this every 1 ms: ~2 us saved)."""
+        if not self._out.buffered:
+            return np.array(self._out(x, u)[0], copy=True)
+        x_in, u_in = self._out.inputs()
+        x_in[:] = x
+        u_in[:] = u
+        return self._out.evaluate()[0].copy()
+
     def stored_fixed_energy(self, x: np.ndarray) -> float:
         """Compression energy of the circuit's constant-volume nodes (J)."""
         grid, w = self._energy_grid
@@ -582,7 +592,7 @@ def step(model: TwinModel, s: TwinState) -> TwinState:
     u[model.u_shaft] = s.omega.omega_rad_s
     y0 = s.y
     x = model.integrator.step(s.x, u)
-    y = np.array(model._out(x, u)[0], copy=True)
+    y = model.outputs(x, u)
     forces = y[model.force_idx]
     tip_force, soil_power = _soil_force(model, s)
     mech = m.step(s.mech, forces, dt, tip_force)

@@ -49,3 +49,13 @@ def test_a_pressure_beyond_the_limit_either_way_stops_the_run(table_state, sign)
     x[i] = sign * np.nextafter(limit, np.inf)
     with pytest.raises(SimulationDiverged, match="above"):
         _check_diverged(model, 0.0, x, s.y, s.mech, 150.0)
+
+
+def test_outputs_through_the_buffers_equal_the_call_and_are_kept(table_state):
+    model, s = table_state
+    y = model.outputs(s.x, s.u)
+    assert y.tolist() == np.array(model._out(s.x, s.u)[0], copy=True).tolist()
+    x2 = s.x * 1.01
+    y2 = model.outputs(x2, s.u)
+    assert y.tolist() != y2.tolist()  # the first result is a copy, not the buffer
+    assert y2.tolist() == np.array(model._out(x2, s.u)[0], copy=True).tolist()

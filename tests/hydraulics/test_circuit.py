@@ -134,6 +134,25 @@ def test_fixed_step_agrees_with_radau_reference():
     assert np.max(np.abs(y["s1.q_port_a"] - yr["s1.q_port_a"])[calm]) < 0.1 * LPM
 
 
+def test_fixed_step_buffered_call_equals_the_plain_call_splits_included(machine):
+    """The integrator writes x, u, h into the compiled function's buffers itself (the error
+    scale once); the plain CasADi call must give the same steps to the bit."""
+    x, u = busy_state(machine)
+    fast = ci.FixedStepIntegrator(machine, 1e-3)
+    plain = ci.FixedStepIntegrator(machine, 1e-3)
+    plain._call._eval = None  # the generic path: fun(*args) on DM
+    assert fast._call.buffered and not plain._call.buffered
+    xa = xb = machine.x0()  # an empty circuit with the pump running: the first steps split
+    for _ in range(40):
+        xa, xb = fast.step(xa, u), plain.step(xb, u)
+        assert xa.tolist() == xb.tolist()
+    xa = xb = x
+    for _ in range(40):
+        xa, xb = fast.step(xa, u), plain.step(xb, u)
+        assert xa.tolist() == xb.tolist()
+    assert fast.stats == plain.stats and fast.stats["splits"] > 0
+
+
 def test_cylinder_extends_at_the_rate_the_valve_delivers():
     """Bench cylinder with a 500 kg load against 20 kN: on average over the last second
     v A_head = q_head and the rod force balances the load. (The load-sensing loop with this

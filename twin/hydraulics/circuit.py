@@ -864,6 +864,23 @@ class FastCall:
         self._eval()
         return self._views
 
+    @property
+    def buffered(self) -> bool:
+        """True when the zero-copy buffer is used: :meth:`inputs` and :meth:`evaluate` work."""
+        return self._eval is not None
+
+    def inputs(self) -> list[np.ndarray]:
+        """The flat input buffers (column-major for matrices). A caller that calls the
+        function at every step with some inputs unchanged writes only the changed ones here
+        and calls :meth:`evaluate`, which skips the ~5 us of argument handling of a call."""
+        return self._args
+
+    def evaluate(self) -> list[np.ndarray]:
+        """Evaluate on the current contents of :meth:`inputs` (buffered only); result views
+        as from a call."""
+        self._eval()
+        return self._views
+
     def _make_views(self) -> list[np.ndarray]:
         out = []
         for r, s, dense in zip(self._res, self._shapes, self._dense, strict=True):
@@ -977,10 +994,23 @@ class FixedStepIntegrator:
         self._scale = error_scale(circuit)
         self._hbuf = np.zeros(1)
         self.stats = {"calls": 0, "splits": 0}
+        if self._call.buffered:
+            # the error scale never changes: written once; x, u, h per call (_call_buffered)
+            self._x_in, self._u_in, self._h_in, scale_in = self._call.inputs()
+            scale_in[:] = self._scale
+
+    def _call_buffered(self, x: np.ndarray, u, h: float) -> list[np.ndarray]:
+        self._x_in[:] = x
+        self._u_in[:] = u
+        self._h_in[0] = h
+        return self._call.evaluate()
 
     def _advance(self, x: np.ndarray, u, h: float, depth: int) -> np.ndarray:
-        self._hbuf[0] = h
-        x1, err = self._call(x, u, self._hbuf, self._scale)
+        if self._call.buffered:
+            x1, err = self._call_buffered(x, u, h)
+        else:
+            self._hbuf[0] = h
+            x1, err = self._call(x, u, self._hbuf, self._scale)
         self.stats["calls"] += 1
         # err is NaN (not <= 1) when the step produced non-finite values
         if err[0] <= 1.0 or depth >= self.max_split:
