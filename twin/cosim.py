@@ -654,12 +654,14 @@ def _soil_force(model: TwinModel, s: TwinState) -> tuple[np.ndarray | None, floa
         return None, 0.0
     m, dt = model.machine, model.settings.dt
     pose = m.tip_pose(s.mech.q)
-    p = pose.position
+    p = pose.position  # a new array of tip_pose's: kept as is, no copy
     v = (p - s.tip_prev) / dt
-    s.tip_prev = p.copy()
+    s.tip_prev = p
     # lip plate: from the cutting edge back towards the pin, the bucket angle reversed
     lip = pose.bucket_angle + math.pi
-    tf = s.contact.step(float(p[0]), float(p[2]), float(v[0]), float(v[2]), lip)
+    px, _, pz = p.tolist()
+    vx, _, vz = v.tolist()
+    tf = s.contact.step(px, pz, vx, vz, lip)
     s.tip_force = tf
     fz_payload = -s.contact.fill.weight
     f = np.array([tf.fx, 0.0, tf.fz + fz_payload])

@@ -158,3 +158,26 @@ def test_project_keeps_the_independent_joints(machine):
     assert machine.loop_residual(state.q) < 1e-12
     h = 1e-6  # v tangent: the closure error stays second order along v
     assert machine.loop_residual(state.q + h * state.v) < 1e-10
+
+
+def test_tip_pose_from_its_kept_views_is_pinocchios_and_a_new_array_each_call(machine):
+    """tip_pose reads the placements through views taken once: the values must be those of
+    a fresh Pinocchio pass at every q (the views follow the data), and the position it
+    returns must not change when it is called again."""
+    model = machine.model
+    data = model.createData()
+    fid = model.getFrameId(machine.tip_frame)
+    tip_joint = model.frames[fid].parentJoint
+    swing = model.getJointId(machine.swing_joint)
+    first = machine.tip_pose(random_state(machine, 0).q)
+    kept = first.position.copy()
+    for seed in range(1, 6):
+        q = random_state(machine, seed).q
+        pose = machine.tip_pose(q)
+        pin.framesForwardKinematics(model, data, q)
+        tip = data.oMf[fid].translation
+        along = tip - data.oMi[tip_joint].translation
+        angle = math.atan2(float(along[2]), float(along @ data.oMi[swing].rotation[:, 0]))
+        assert pose.position.tolist() == tip.tolist()
+        assert pose.bucket_angle == angle
+    assert first.position.tolist() == kept.tolist()

@@ -143,7 +143,7 @@ class Machine:
     __slots__ = ("_model", "_masses", "_data", "_urdf", "_settings", "_names", "_loop",
                  "_planar", "_cms", "_cds", "_prox", "_dyn", "_kin", "_cyl", "_fast",
                  "_cyl_fids", "_tip_fid", "_tip_joint", "_swing_iq", "_swing_joint",
-                 "_passive_q", "_q_ref", "_limits", "_frozen")
+                 "_passive_q", "_q_ref", "_limits", "_tip_views", "_frozen")
 
     # ---- building -------------------------------------------------------------------------
     @classmethod
@@ -187,6 +187,12 @@ class Machine:
         pin.initConstraintDynamics(model, self._dyn, self._cms, self._cds)
         self._prox = pin.ProximalSettings(settings.accuracy, settings.mu, settings.max_iter)
         self._q_ref = self._closed_reference()
+        # numpy views into the kinematics work area (they follow every placement pass):
+        # tip_pose reads the tip, its joint's origin and the swing axes without a Python
+        # proxy per read (~1 us each; tip_pose runs at every macro step in the soil)
+        self._tip_views = (self._kin.oMf[self._tip_fid].translation,
+                           self._kin.oMi[self._tip_joint].translation,
+                           self._kin.oMi[self._swing_joint].rotation[:, 0])
         self._frozen = True
 
     def __setattr__(self, name: str, value) -> None:
@@ -445,9 +451,10 @@ class Machine:
         machine's right (0 = tip pointing forward, -pi/2 = tip straight down)."""
         m, d = self._model, self._kin
         pin.forwardKinematics(m, d, np.asarray(q, float))
-        tip = pin.updateFramePlacement(m, d, self._tip_fid).translation.copy()
-        along = tip - d.oMi[self._tip_joint].translation
-        forward = d.oMi[self._swing_joint].rotation[:, 0]
+        pin.updateFramePlacement(m, d, self._tip_fid)
+        tip_view, joint_view, forward = self._tip_views
+        tip = tip_view.copy()
+        along = tip - joint_view
         return TipPose(tip, math.atan2(float(along[2]), float(along @ forward)))
 
     def loop_residual(self, q: ArrayLike) -> float:
