@@ -387,16 +387,29 @@ class TipPlan:
         self._pieces = np.moveaxis(spline.c, 0, 2).tolist()  # (piece, cylinder, power)
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        pos, vel = self.lists(t)
+        return np.array(pos), np.array(vel)
+
+    def lists(self, t: float) -> tuple[list[float], list[float]]:
+        """``self(t)`` as Python float lists (the tracking operator's form: no arrays)."""
+        piece, h = self._piece(t)
+        return [((c3 * h + c2) * h + c1) * h + c0 for c3, c2, c1, c0 in piece], \
+            self._speeds(piece, h, t)
+
+    def speeds(self, t: float) -> list[float]:
+        """The planned speeds of ``self(t)`` alone, as a list (the feedforward read ahead)."""
+        piece, h = self._piece(t)
+        return self._speeds(piece, h, t)
+
+    def _piece(self, t: float) -> tuple[list[list[float]], float]:
         tc = min(max(t, self.t0), self.t1)
         i = min(max(bisect.bisect_right(self._knots, tc) - 1, 0), len(self._knots) - 2)
-        h = tc - self._knots[i]
-        piece = self._pieces[i]
-        pos = [((c3 * h + c2) * h + c1) * h + c0 for c3, c2, c1, c0 in piece]
+        return self._pieces[i], tc - self._knots[i]
+
+    def _speeds(self, piece: list[list[float]], h: float, t: float) -> list[float]:
         if self.t0 <= t <= self.t1:
-            vel = [(3.0 * c3 * h + 2.0 * c2) * h + c1 for c3, c2, c1, _ in piece]
-        else:
-            vel = [0.0] * len(piece)
-        return np.array(pos), np.array(vel)
+            return [(3.0 * c3 * h + 2.0 * c2) * h + c1 for c3, c2, c1, _ in piece]
+        return [0.0] * len(piece)
 
     def tip_reference(self, t: float) -> np.ndarray:
         """Planned (x, z, bucket angle) at t."""

@@ -91,3 +91,21 @@ def test_a_nan_length_gives_a_nan_command_as_before(operator):
     got = operator.command(0.501, lengths, np.zeros(3), state)
     want = _numpy_command(operator, 0.501, lengths, before)
     assert np.isnan(got[1]) and np.isnan(want[1])
+
+
+def test_a_plain_plan_callable_gives_the_commands_of_the_tip_plans_lists(operator):
+    """Plans other than TipPlan (joint and cylinder space) are callables returning arrays:
+    the operator converts them, with the same commands as from TipPlan.lists."""
+    from twin.motion.operator import TrackingOperator  # noqa: PLC0415
+
+    plain = TrackingOperator(operator.functions, lambda t: operator.plan(t), operator.gains,
+                             operator.area_head, operator.area_rod, operator.k,
+                             operator.max_fraction, hand_time_constant=operator.hand_tau,
+                             anticipation_s=operator.anticipation)
+    assert plain.ki == operator.ki
+    a, b = operator.new_state(), plain.new_state()
+    for i in range(1, 2000):
+        t = 1e-3 * i
+        lengths = operator.plan(t)[0] + 0.003 * np.sin(7.0 * t)
+        got = plain.command(t, lengths, np.zeros(3), b)
+        assert got.tolist() == operator.command(t, lengths, np.zeros(3), a).tolist()

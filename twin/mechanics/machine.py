@@ -399,13 +399,17 @@ class Machine:
         if self._fast is None:
             lengths, _, g = self._cylinder_geometry(np.asarray(q, float))
             return CylinderKinematics(lengths, g @ np.asarray(v, float))
+        # Python floats in one conversion each (q and v are read once per cylinder; a numpy
+        # scalar read costs ~0.15 us, the conversion of the whole vector about as much)
+        ql = q.tolist() if isinstance(q, np.ndarray) else [float(x) for x in q]
+        vl = v.tolist() if isinstance(v, np.ndarray) else [float(x) for x in v]
         lengths, speeds = [], []
         for iq, c0, c1, c2 in self._fast:
-            x = float(q[iq])
+            x = float(ql[iq])
             cq, sq = cos(x), sin(x)
             length = sqrt(c0 - 2.0 * (c1 * cq + c2 * sq))
             lengths.append(length)
-            speeds.append((c1 * sq - c2 * cq) / length * float(v[iq]))
+            speeds.append((c1 * sq - c2 * cq) / length * float(vl[iq]))
         return CylinderKinematics(np.array(lengths), np.array(speeds))
 
     def cylinder_lengths(self, q: ArrayLike) -> np.ndarray:

@@ -166,6 +166,14 @@ class TrackingOperator:
         self.hand_tau = float(hand_time_constant)
         self.anticipation = float(anticipation_s)  # s: feedforward read ahead on the plan
         self._area_head, self._area_rod = self.area_head.tolist(), self.area_rod.tolist()
+        # a plan that gives float lists itself (twin.cosim.TipPlan: lists, speeds) saves
+        # the arrays and their conversion back at every step; any other plan is converted
+        self._plan_lists = getattr(plan, "lists", None) or self._lists_of_plan
+        self._plan_speeds = getattr(plan, "speeds", None) or (lambda t: self._lists_of_plan(t)[1])
+
+    def _lists_of_plan(self, t: float) -> tuple[list[float], list[float]]:
+        pos, vel = self.plan(t)
+        return np.asarray(pos, float).tolist(), np.asarray(vel, float).tolist()
 
     def new_state(self) -> TrackingState:
         return TrackingState(np.zeros(len(self.functions)))
@@ -175,12 +183,12 @@ class TrackingOperator:
         # Python floats throughout (three functions: numpy's per-call overhead on 3-vectors
         # was most of this method's ~50 us); every operation is the one numpy did element
         # by element, so the command is the same to the bit
-        l_ref, v_ref = self.plan(t)
+        l_ref, v_ref = self._plan_lists(t)
         if self.anticipation > 0.0:  # the planned speed a moment ahead, the lengths now
-            v_ref = self.plan(t + self.anticipation)[1]
-        err = [r - x for r, x in zip(l_ref.tolist(), lengths.tolist(), strict=True)]
+            v_ref = self._plan_speeds(t + self.anticipation)
+        err = [r - x for r, x in zip(l_ref, lengths.tolist(), strict=True)]
         k = self.k
-        v_cmd = [v + k * e for v, e in zip(v_ref.tolist(), err, strict=True)]
+        v_cmd = [v + k * e for v, e in zip(v_ref, err, strict=True)]
         if state is not None:
             dt = max(t - state.t, 0.0)
             lim = self.integral_limit
