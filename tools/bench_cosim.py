@@ -34,27 +34,31 @@ GROUPS = (
 )
 
 
-def run(name: str, duration: float | None, log: bool) -> tuple[float, float, float]:
-    """Simulated time, wall time and CPU time (s) of one run (model building excluded)."""
+def run(name: str, duration: float | None, log: bool,
+        prof: cProfile.Profile | None = None) -> tuple[float, float, float]:
+    """Simulated time, wall time and CPU time (s) of one run (model building excluded, and
+    left out of ``prof`` too: the tip plan's inverse kinematics would dominate a short run)."""
     path = bundled_path("scenarios", name)
     model = TwinModel.from_scenario(load_scenario(path), str(path))
     rec = None
     with tempfile.TemporaryDirectory() as tmp:
         if log:
             rec = RunRecorder(Path(tmp) / "run.mcap", model)
+        if prof is not None:
+            prof.enable()
         t0, c0 = time.perf_counter(), time.process_time()
         state, _ = simulate(model, on_sample=rec, duration=duration)
         if rec is not None:
             rec.close()
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        if prof is not None:
+            prof.disable()
     return state.t, wall, cpu
 
 
 def profile(name: str, duration: float | None) -> None:
     prof = cProfile.Profile()
-    prof.enable()
-    run(name, duration, log=True)
-    prof.disable()
+    run(name, duration, log=True, prof=prof)
     stats = pstats.Stats(prof)
     total = sum(v[2] for v in stats.stats.values())  # own time of every function
     shares = {g: 0.0 for g, _ in GROUPS}
