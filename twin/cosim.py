@@ -137,6 +137,11 @@ class TwinModel:
         self.force_idx = np.array([self.out_index[f"{c}.force"] for c in self.functions])
         self.loss_names = tuple(n for n in names if n.startswith("loss."))
         self.loss_idx = np.array([self.out_index[n] for n in self.loss_names])
+        # outputs the macro step reads by name, looked up once (not per step)
+        self.i_power_input = self.out_index["power.input"]
+        self.i_stored_other = self.out_index["power.stored_other"]
+        self.i_pump_torque = self.out_index["pump.torque"] if engine is not None else -1
+        self.i_dp_margin = self.out_index["dp_margin"]
         self.loss_groups = tuple(sorted({loss_group(n) for n in self.loss_names}))
         self._group_of = np.array([self.loss_groups.index(loss_group(n))
                                    for n in self.loss_names])
@@ -179,6 +184,16 @@ class TwinModel:
         return cls(machine, circuit, settings, engine_speed=sc.engine.speed_rpm * RPM,
                    engine=engine, operator=operator, q0=q0, soil=soil, terrain=terrain,
                    contact_setup=setup, scenario=sc, scenario_file=scenario_file)
+
+    def outputs(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Circuit outputs y(x, u), a new array. Through the compiled function's own input
+        buffers when it has them (the macro step calls this every 1 ms: ~2 us saved)."""
+        if not self._out.buffered:
+            return np.array(self._out(x, u)[0], copy=True)
+        x_in, u_in = self._out.inputs()
+        x_in[:] = x
+        u_in[:] = u
+        return self._out.evaluate()[0].copy()
 
     def stored_fixed_energy(self, x: np.ndarray) -> float:
         """Compression energy of the circuit's constant-volume nodes (J)."""
@@ -463,18 +478,36 @@ class TipPlan:
         self.t0, self.t1 = tip.t_start, tip.t_end
         spline = CubicSpline(ts, lengths, axis=0, bc_type="clamped")
         # the pieces' polynomial coefficients, evaluated by hand every macro step (scipy's
-        # PPoly call costs ~7 us of argument handling per evaluation, this ~2 us)
+        # PPoly call costs ~7 us of argument handling per evaluation), in Python floats:
+        # per piece, per cylinder (c3, c2, c1, c0). The same operations as numpy's on the
+        # (power, 3) rows, so the same values to the bit, at 3 us instead of 10 us a call.
         self._knots = [float(k) for k in spline.x]
-        self._coef = np.ascontiguousarray(np.moveaxis(spline.c, 1, 0))  # (piece, power, 3)
+        self._pieces = np.moveaxis(spline.c, 0, 2).tolist()  # (piece, cylinder, power)
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        pos, vel = self.lists(t)
+        return np.array(pos), np.array(vel)
+
+    def lists(self, t: float) -> tuple[list[float], list[float]]:
+        """``self(t)`` as Python float lists (the tracking operator's form: no arrays)."""
+        piece, h = self._piece(t)
+        return [((c3 * h + c2) * h + c1) * h + c0 for c3, c2, c1, c0 in piece], \
+            self._speeds(piece, h, t)
+
+    def speeds(self, t: float) -> list[float]:
+        """The planned speeds of ``self(t)`` alone, as a list (the feedforward read ahead)."""
+        piece, h = self._piece(t)
+        return self._speeds(piece, h, t)
+
+    def _piece(self, t: float) -> tuple[list[list[float]], float]:
         tc = min(max(t, self.t0), self.t1)
         i = min(max(bisect.bisect_right(self._knots, tc) - 1, 0), len(self._knots) - 2)
-        h = tc - self._knots[i]
-        c3, c2, c1, c0 = self._coef[i]
-        pos = ((c3 * h + c2) * h + c1) * h + c0
-        vel = (3.0 * c3 * h + 2.0 * c2) * h + c1 if self.t0 <= t <= self.t1 else np.zeros(3)
-        return pos, vel
+        return self._pieces[i], tc - self._knots[i]
+
+    def _speeds(self, piece: list[list[float]], h: float, t: float) -> list[float]:
+        if self.t0 <= t <= self.t1:
+            return [(3.0 * c3 * h + 2.0 * c2) * h + c1 for c3, c2, c1, _ in piece]
+        return [0.0] * len(piece)
 
     def tip_reference(self, t: float) -> np.ndarray:
         """Planned (x, z, bucket angle) at t."""
@@ -624,10 +657,16 @@ def _hydraulic_rest_state(model: TwinModel, mech: MechState) -> np.ndarray:
 def pilot_pressures(strokes: np.ndarray, vp: Any) -> np.ndarray:
     """Signed pilot pressures (Pa) holding the main spools at ``strokes`` (fractions of the
     stroke): p A_pilot = k x + F_preload (eq. 2.12 at rest; the spring preload only acts
-    once the spool leaves centre)."""
-    moving = strokes != 0.0
-    return np.sign(strokes) * (vp.spring_rate * np.abs(strokes) * vp.spool_stroke
-                               + vp.spring_preload * moving) / vp.pilot_area
+    once the spool leaves centre).
+
+    In Python floats, with the operations numpy did element by element (sign times
+    (k |x| stroke + preload [x != 0]) over the area; NaN stays NaN): 1.5 us instead of 7."""
+    k, stroke, preload, area = vp.spring_rate, vp.spool_stroke, vp.spring_preload, vp.pilot_area
+    out = []
+    for x in np.asarray(strokes, dtype=float).tolist():
+        sign = 1.0 if x > 0.0 else -1.0 if x < 0.0 else 0.0 if x == 0.0 else x  # as np.sign
+        out.append(sign * (k * abs(x) * stroke + preload * (1.0 if x != 0.0 else 0.0)) / area)
+    return np.array(out)
 
 
 def _settle(model: TwinModel, x: np.ndarray, u: np.ndarray, seconds: float = 0.5
@@ -664,19 +703,20 @@ def step(model: TwinModel, s: TwinState) -> TwinState:
     u[model.u_shaft] = s.omega.omega_rad_s
     y0 = s.y
     x = model.integrator.step(s.x, u)
-    y = np.array(model._out(x, u)[0], copy=True)
+    y = model.outputs(x, u)
     forces = y[model.force_idx]
     tip_force, soil_power = _soil_force(model, s)
     mech = m.step(s.mech, forces, dt, tip_force)
     e = s.energy
     # trapezoid over the step for the hydraulic powers (outputs at both ends)
-    o = model.out_index
-    e.shaft += 0.5 * dt * (y0[o["power.input"]] + y[o["power.input"]])
-    e.losses += 0.5 * dt * (y0[model.loss_idx] + y[model.loss_idx])
-    e.hyd_stored_other += 0.5 * dt * (y0[o["power.stored_other"]] + y[o["power.stored_other"]])
+    half_dt = 0.5 * dt
+    ip, io = model.i_power_input, model.i_stored_other
+    e.shaft += half_dt * (y0[ip] + y[ip])
+    e.losses += half_dt * (y0[model.loss_idx] + y[model.loss_idx])
+    e.hyd_stored_other += half_dt * (y0[io] + y[io])
     e.soil += soil_power * dt
     if model.engine is not None:
-        torque = y[o["pump.torque"]]
+        torque = y[model.i_pump_torque]
         s.omega, _ = pm.step(s.omega, model.engine_speed, torque, dt, model.engine)
         if s.omega.omega_rad_s < 0.2 * model.engine_speed:
             raise SimulationDiverged(f"engine stalled at t = {s.t:.3f} s (pump torque "
@@ -698,9 +738,13 @@ def _check_diverged(model: TwinModel, t: float, x: np.ndarray, y: np.ndarray, me
     eight ``isfinite(...).all()``: this runs at every 1 ms step); only a failure looks for
     which part it was."""
     total = x @ x + y @ y + mech.q @ mech.q + mech.v @ mech.v + omega
-    if math.isfinite(total) and np.max(np.abs(x[model.pressure_idx])) \
-            <= model.settings.max_pressure:
-        return
+    if math.isfinite(total):
+        # max |p| <= limit, as the largest and the smallest pressure (no np.abs, no np.max:
+        # 1.5 us instead of 5)
+        p = x[model.pressure_idx].tolist()
+        limit = model.settings.max_pressure
+        if max(p) <= limit and min(p) >= -limit:
+            return
     if not np.isfinite(x).all() or np.max(np.abs(x[model.pressure_idx])) \
             > model.settings.max_pressure:
         raise SimulationDiverged(f"hydraulic state not finite or above "
@@ -721,12 +765,14 @@ def _soil_force(model: TwinModel, s: TwinState) -> tuple[np.ndarray | None, floa
         return None, 0.0
     m, dt = model.machine, model.settings.dt
     pose = m.tip_pose(s.mech.q)
-    p = pose.position
+    p = pose.position  # a new array of tip_pose's: kept as is, no copy
     v = (p - s.tip_prev) / dt
-    s.tip_prev = p.copy()
+    s.tip_prev = p
     # lip plate: from the cutting edge back towards the pin, the bucket angle reversed
     lip = pose.bucket_angle + math.pi
-    tf = s.contact.step(float(p[0]), float(p[2]), float(v[0]), float(v[2]), lip)
+    px, _, pz = p.tolist()
+    vx, _, vz = v.tolist()
+    tf = s.contact.step(px, pz, vx, vz, lip)
     s.tip_force = tf
     fz_payload = -s.contact.fill.weight
     f = np.array([tf.fx, 0.0, tf.fz + fz_payload])
@@ -775,6 +821,8 @@ class _Stats:
         self.p_idx |= {f"{c}.p_rod": o[f"{c}.p_rod"] for c in model.functions}
         self.p_idx["p_supply"] = o["p_supply"]
         self.peaks = {k: s.y[i] for k, i in self.p_idx.items()}
+        self._peak_keys = tuple(self.p_idx)
+        self._peak_at = np.array(list(self.p_idx.values()), dtype=np.intp)
         self.dp_sum = 0.0
         self.dp_n = 0
         self.t_move = [math.inf, -math.inf]
@@ -785,12 +833,13 @@ class _Stats:
 
     def update(self, model: TwinModel, s: TwinState) -> None:
         y = s.y
-        for k, i in self.p_idx.items():
-            if y[i] > self.peaks[k]:
-                self.peaks[k] = y[i]
-        speeds = np.abs(s.u[model.u_speed_cyl])
-        if np.max(speeds) > 5e-3:  # m/s: a function is moving
-            self.dp_sum += y[model.out_index["dp_margin"]]
+        # one gather and Python floats: numpy scalars and np.max cost ~5 us a step here
+        peaks = self.peaks
+        for k, p in zip(self._peak_keys, y[self._peak_at].tolist(), strict=True):
+            if p > peaks[k]:
+                peaks[k] = p
+        if max(abs(v) for v in s.u[model.u_speed_cyl].tolist()) > 5e-3:  # m/s: moving
+            self.dp_sum += y[model.i_dp_margin]
             self.dp_n += 1
             self.t_move[0] = min(self.t_move[0], s.t)
             self.t_move[1] = s.t
