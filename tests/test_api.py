@@ -1,0 +1,61 @@
+"""twin.api.run: the notebook entry point (a scenario in, a result with named channels out)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from twin.api import run
+from twin.errors import TwinInputError
+from twin.resources import bundled_path
+
+TABLE_7_10 = bundled_path("scenarios", "table-7-10-duty-cycle.toml")
+
+
+@pytest.fixture(scope="module")
+def short_run():
+    return run(TABLE_7_10, duration_s=0.2, overrides={"engine.speed_rpm": 1500})
+
+
+def test_the_result_has_the_summary_and_named_channels(short_run):
+    r = short_run
+    assert r.summary["status"] == "complete"
+    assert {"cycle_time_s", "fc_dp_mean_bar", "energy_balance_rel_error"} <= set(r.summary)
+    pump = r.channels("/pump")
+    assert pump.time[-1] == pytest.approx(0.2)
+    assert pump.time.size == 201  # 1 kHz log, both ends
+    # the override reached the run: the shaft turns at 1500 r/min (ideal engine of Table 7.10)
+    assert pump["shaft_speed_rad_s"][-1] == pytest.approx(1500 * 2 * math.pi / 60)
+    assert "/cylinder/boom" in r.topics and np.all(np.isfinite(pump["p_s_pa"]))
+
+
+def test_the_result_linearises_at_its_end(short_run):
+    lin = short_run.linearise()
+    assert lin.t_s == pytest.approx(0.2)
+    assert any(m.oscillatory for m in lin.modes())
+
+
+def test_the_log_goes_where_asked_and_is_not_replaced_without_overwrite(tmp_path):
+    out = tmp_path / "r.mcap"
+    out.write_bytes(b"an earlier log")
+    with pytest.raises(TwinInputError, match="exists"):
+        run(TABLE_7_10, duration_s=0.01, log=out)
+    assert out.read_bytes() == b"an earlier log"
+    r = run(TABLE_7_10, duration_s=0.01, log=out, overwrite=True)
+    assert r.log.path == out and r.log.complete
+    assert not list(tmp_path.glob("*.part"))
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    ({"overrides": {"engine.speed_rpm": "fast"}}, "engine.speed_rpm"),
+    ({"overrides": {"engine.nope": 1}}, "engine.nope"),
+    ({"duration_s": float("nan")}, "duration_s"),
+    ({"duration_s": 0.0}, "duration_s"),
+    ({"log": "run.txt"}, "log"),
+])
+def test_bad_inputs_are_refused_before_the_run(kwargs, field):
+    with pytest.raises(TwinInputError) as err:
+        run(TABLE_7_10, **kwargs)
+    assert field in str(err.value)

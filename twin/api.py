@@ -1,0 +1,99 @@
+"""A Python entry point for notebooks and scripts: run a scenario, get named channels.
+
+What ``twin run`` does, as one call that returns an object instead of printing::
+
+    from twin.api import run
+
+    r = run("scenarios/dig-clay-1500rpm.toml", duration_s=6.0,
+            overrides={"engine.speed_rpm": 2000})
+    r.summary["fc_dp_mean_bar"]              # the summary of twin run --json (units in keys)
+    pump = r.channels("/hydraulics/pump")    # a TimeSeries in SI: pump["p_supply"], pump.time
+    r.log.to_pandas("/hydraulics/pump")      # the same as a DataFrame (needs pandas)
+    r.linearise().modes()                    # the modes at the end of the run (twin modes)
+
+``overrides`` are scenario fields by their dotted path (as ``twin sweep --set``), validated
+like the file itself. The run is logged to ``log`` (an MCAP file, as ``twin run -o``), or to a
+temporary file that lives as long as the result does.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from twin.errors import TwinInputError
+from twin.resources import bundled_path
+
+DEFAULT_SCENARIO = "dig-clay-1500rpm.toml"
+
+
+@dataclass
+class RunResult:
+    """A finished run: its summary, the log read back, and the model and final state (for
+    :meth:`linearise` or further study)."""
+
+    summary: dict[str, Any]
+    log: Any  # twin.io.reader.RunLog
+    model: Any  # twin.cosim.TwinModel
+    state: Any  # twin.cosim.TwinState at the end
+    _tmp: Any = field(default=None, repr=False)  # keeps a temporary log's folder alive
+
+    @property
+    def topics(self) -> list[str]:
+        """The log's topics (``/hydraulics/pump``, ``/cylinders/boom``, ...)."""
+        return sorted(self.log.topics)
+
+    def channels(self, topic: str) -> Any:
+        """Every field of a topic as a :class:`twin.results.TimeSeries` (SI units)."""
+        return self.log.channels(topic)
+
+    def linearise(self) -> Any:
+        """The coupled twin linearised at the end of the run
+        (:func:`twin.analysis.linear.linearise`)."""
+        from twin.analysis.linear import linearise  # noqa: PLC0415
+
+        return linearise(self.model, self.state)
+
+
+def run(scenario: str | Path | None = None, *, duration_s: float | None = None,
+        overrides: Mapping[str, Any] | None = None, log: str | Path | None = None,
+        overwrite: bool = False) -> RunResult:
+    """Run a scenario file (default: the bundled clay dig cycle) and return its result.
+
+    ``log``: where the MCAP log goes (an existing file only with ``overwrite``); None: a
+    temporary file kept while the result lives. TwinInputError (one line) for a bad
+    scenario, override, duration or log path, before the run; SimulationDiverged if the run
+    diverges (its log is not kept: ``twin run`` keeps it). A KeyboardInterrupt ends the run
+    early: the result then has ``summary["status"] == "interrupted"``."""
+    from twin.cosim import TwinModel, simulate  # noqa: PLC0415
+    from twin.io.reader import RunLog  # noqa: PLC0415
+    from twin.io.sim_log import RunRecorder  # noqa: PLC0415
+    from twin.outputs import check_output, written_atomically  # noqa: PLC0415
+    from twin.scenario import MAX_DURATION_S, parse_scenario, scenario_document  # noqa: PLC0415
+    from twin.sweep import with_values  # noqa: PLC0415
+
+    path = Path(scenario) if scenario is not None else bundled_path("scenarios",
+                                                                     DEFAULT_SCENARIO)
+    doc = with_values(scenario_document(path), dict(overrides or {}))
+    sc = parse_scenario(doc, str(path))
+    duration = sc.run.duration_s if duration_s is None else float(duration_s)
+    if not sc.run.macro_step_ms * 1e-3 <= duration <= MAX_DURATION_S:  # also false for nan
+        raise TwinInputError(f"duration {duration:g} s", field="duration_s",
+                             expected=f"one macro step to {MAX_DURATION_S:g} s")
+    tmp = tempfile.TemporaryDirectory(prefix="twin-run-") if log is None else None
+    log_path = Path(tmp.name) / "run.mcap" if tmp is not None else Path(log)
+    check_output(log_path, field="log", force=overwrite, suffix=".mcap",
+                 inputs={"scenario": path})
+    model = TwinModel.from_scenario(sc, str(path))
+    with written_atomically(log_path, replace=overwrite) as part:
+        recorder = RunRecorder(part, model)
+        try:
+            state, summary = simulate(model, on_sample=recorder, duration=duration)
+        except BaseException:
+            recorder.close("failed")
+            raise
+        recorder.close(summary.status)
+    return RunResult(summary.to_json(), RunLog.open(log_path), model, state, tmp)
