@@ -69,6 +69,27 @@ def check_output(out: Path, *, field: str | None, force: bool, suffix: str | Non
                              file=part_path(out), field=field, expected="no such directory")
 
 
+def check_folder(folder: Path, *, field: str, expected: str) -> None:
+    """Refuse an output folder that is a file (or inside one) or cannot be written; one that
+    does not exist yet is fine if its nearest existing parent is a writable folder.
+    ``expected``: what the message asks for instead ("a folder for the logs")."""
+    existing = next(f for f in (folder, *folder.parents) if f.exists())
+    if not existing.is_dir():
+        raise TwinInputError("is a file", file=existing, field=field,
+                             expected=expected)
+    if not os.access(existing, os.W_OK):
+        raise TwinInputError("folder is not writable", file=existing, field=field)
+
+
+def make_folder(folder: Path, *, field: str) -> None:
+    """Create an output folder (and its parents); a failure is one line naming it."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise TwinInputError(f"cannot create the folder ({exc.strerror})", file=folder,
+                             field=field) from None
+
+
 def _same_file(a: Path, b: Path) -> bool:
     return a.exists() and b.exists() and a.samefile(b)  # also through links
 

@@ -250,24 +250,10 @@ def test_non_numbers_and_conflicts_are_refused_in_one_line(tmp_path, capsys, sou
     assert len(err.splitlines()) == 1 and err.startswith(f"twin run: {bad}: {field}: ")
 
 
-def test_ctrl_c_during_the_model_build_stops_the_run(tmp_path, monkeypatch, capsys):
+def test_ctrl_c_during_the_model_build_stops_the_run(tmp_path, capsys,
+                                                    ctrl_c_inside_the_model_build):
     """A Ctrl-C while CasADi builds the model could be swallowed inside it and the run then
     completed and replaced -o (re-audit N1): it is held and raised after the build."""
-    import contextlib
-    import os
-    import signal
-
-    from twin.cosim import TwinModel  # noqa: PLC0415
-
-    real = TwinModel.from_scenario.__func__
-
-    def build_with_a_ctrl_c(cls, *args, **kwargs):
-        # a Ctrl-C mid-build, in a library that swallows what it catches (as SWIG can)
-        with contextlib.suppress(KeyboardInterrupt):
-            os.kill(os.getpid(), signal.SIGINT)
-        return real(cls, *args, **kwargs)
-
-    monkeypatch.setattr(TwinModel, "from_scenario", classmethod(build_with_a_ctrl_c))
     out = tmp_path / "run.mcap"
     out.write_bytes(b"an older log")
     assert main(["run", str(TABLE), "-o", str(out), "--duration-s", "0.05"]) == 130

@@ -351,25 +351,11 @@ def test_log_rate_outside_1_hz_to_the_step_rate_is_refused(tmp_path, capsys, rat
     assert not (tmp_path / "r.mcap").exists()
 
 
-def test_ctrl_c_during_the_full_model_build_stops_the_replay(tmp_path, monkeypatch, capsys):
+def test_ctrl_c_during_the_full_model_build_stops_the_replay(tmp_path, capsys,
+                                                            ctrl_c_inside_the_model_build):
     """The full replay built its CasADi model outside the Ctrl-C guard of run, the hydraulic
     replay and calibrate: a Ctrl-C swallowed in the build let the replay complete and
     replace -o. It is held and raised after the build: exit 130, -o as it was."""
-    import contextlib
-    import os
-    import signal
-
-    from twin.cosim import TwinModel
-
-    real = TwinModel.from_scenario.__func__
-
-    def build_with_a_ctrl_c(cls, *args, **kwargs):
-        # a Ctrl-C mid-build, in a library that swallows what it catches (as SWIG can)
-        with contextlib.suppress(KeyboardInterrupt):
-            os.kill(os.getpid(), signal.SIGINT)
-        return real(cls, *args, **kwargs)
-
-    monkeypatch.setattr(TwinModel, "from_scenario", classmethod(build_with_a_ctrl_c))
     out = tmp_path / "full.mcap"
     out.write_bytes(b"an earlier replay")
     assert main(["replay", str(short_log(tmp_path, rows=20)), "-o", str(out), "--mode", "full",

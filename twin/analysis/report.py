@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import html
 import json
-import os
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -23,7 +22,7 @@ from matplotlib.figure import Figure
 from twin import units
 from twin.analysis.compare import LAG_SIGN, NRMSE_NORMALISATION, Comparison
 from twin.errors import TwinInputError
-from twin.outputs import written_atomically
+from twin.outputs import check_folder, make_folder, written_atomically
 from twin.results import edge_name
 
 INDEX = "index.html"
@@ -89,7 +88,7 @@ def write_report(comparison: Comparison, out_dir: str | Path, *, measured_label:
     made = [folder for folder in (out, *out.parents) if not folder.exists()]  # leaf first
     written: list[Path] = []
     try:
-        _make_folder(out)
+        make_folder(out, field="--report")
         for name, png in pngs.items():
             written.append(png)  # before drawing: a half-written PNG is removed too
             channel_png(comparison, name, png, measured_label=measured_label,
@@ -105,24 +104,11 @@ def write_report(comparison: Comparison, out_dir: str | Path, *, measured_label:
 
 def check_report_dir(out: Path, files: Sequence[Path]) -> None:
     """Refuse a report folder that is a file (or inside one), or already holds ``files``."""
-    existing = next(folder for folder in (out, *out.parents) if folder.exists())
-    if not existing.is_dir():
-        raise TwinInputError("is a file", file=existing, field="--report",
-                             expected="a directory for the report")
-    if not os.access(existing, os.W_OK):
-        raise TwinInputError("folder is not writable", file=existing, field="--report")
+    check_folder(out, field="--report", expected="a directory for the report")
     for path in files:
         if path.exists():
             raise TwinInputError("a report is already here", file=path, field="--report",
                                  expected="an empty or new directory, or remove it")
-
-
-def _make_folder(out: Path) -> None:
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise TwinInputError(f"cannot create the folder ({exc.strerror})", file=out,
-                             field="--report") from None
 
 
 def _remove(files: Sequence[Path], folders: Sequence[Path]) -> None:

@@ -22,7 +22,13 @@ from typing import TYPE_CHECKING, Any
 
 from twin.commands import jsonout
 from twin.errors import TwinInputError
-from twin.outputs import PART_SUFFIX, check_output, written_atomically
+from twin.outputs import (
+    PART_SUFFIX,
+    check_folder,
+    check_output,
+    make_folder,
+    written_atomically,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from twin.sweep import Case
@@ -70,7 +76,7 @@ def execute(args: argparse.Namespace) -> int:
                                               sc.run.macro_step_ms))
     _check_logs(cases, path, out, force=args.force)
     if log_dir is not None:
-        _make_folder(log_dir)
+        make_folder(log_dir, field="--logs")
     workers = args.workers or min(os.cpu_count() or 1, len(cases))
     backend = _backend_name(address, workers)
     start = time.perf_counter()
@@ -97,12 +103,7 @@ def _checked_log_dir(folder: Path, table: Path) -> Path:
     if table.absolute() in (folder.absolute(), *folder.absolute().parents):
         raise TwinInputError("is where the sweep table goes", file=folder, field="--logs",
                              expected="a folder apart from -o")
-    existing = next(f for f in (folder, *folder.parents) if f.exists())
-    if not existing.is_dir():
-        raise TwinInputError("is a file", file=existing, field="--logs",
-                             expected="a folder for the logs")
-    if not os.access(existing, os.W_OK):
-        raise TwinInputError("folder is not writable", file=existing, field="--logs")
+    check_folder(folder, field="--logs", expected="a folder for the logs")
     return folder
 
 
@@ -111,14 +112,6 @@ def _check_logs(cases: list[Case], scenario: Path, out: Path, *, force: bool) ->
         if case.log is not None and case.log.parent.is_dir():
             check_output(case.log, field="--logs", force=force, suffix=".mcap",
                          inputs={"scenario": scenario, "sweep table": out})
-
-
-def _make_folder(folder: Path) -> None:
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise TwinInputError(f"cannot create the folder ({exc.strerror})", file=folder,
-                             field="--logs") from None
 
 
 def _backend_name(address: str | None, workers: int) -> str:
