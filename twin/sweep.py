@@ -235,6 +235,32 @@ def prepare_cases(scenario_file: Path, doc: Mapping[str, Any], axes: Sequence[Ax
     return cases
 
 
+def scenario_with(scenario_file: Path, sets: Sequence[str]) -> tuple[Any, dict[str, str]]:
+    """The scenario of a file with ``--set KEY=VALUE`` overrides (one value each: ``twin
+    run``, ``twin modes``), validated as the file itself; an error in an overridden field
+    names the --set. Returns the scenario and the overrides as typed (key -> text)."""
+    from twin.scenario import parse_scenario, scenario_document  # noqa: PLC0415
+
+    axes = [parse_axis(text) for text in sets]
+    for a in axes:
+        if len(a.values) != 1:
+            raise TwinInputError("one value per --set here", field=f"--set {a.key}",
+                                 expected="KEY=VALUE (several values: twin sweep)")
+    keys = [a.key for a in axes]
+    dup = next((k for i, k in enumerate(keys) if k in keys[:i]), None)
+    if dup is not None:
+        raise TwinInputError("the same field is set twice", field=f"--set {dup}",
+                             expected="each field in one --set")
+    file = str(scenario_file)
+    doc = scenario_document(scenario_file)
+    ((values, texts),) = expand(axes)
+    _check_base(doc, file, list(values))
+    try:
+        return parse_scenario(with_values(doc, values), file), texts
+    except TwinInputError as exc:
+        raise _blamed(exc, file, texts) from None
+
+
 def _check_base(doc: Mapping[str, Any], file: str, keys: Sequence[str]) -> None:
     """A fault of the scenario itself (in a field no --set changes) is reported as such."""
     from twin.scenario import parse_scenario  # noqa: PLC0415

@@ -269,3 +269,11 @@ def test_the_margin_swing_of_table_7_10_is_the_pumps_regulation_mode(lowering):
                and dict(md.dominant(0.3)).keys() >= {"pump.alpha", "p_supply"}]
     assert 17.0 < pump.natural_frequency_hz < 23.0
     assert abs(pump.damping_ratio) < 0.05
+
+
+def test_twin_modes_set_overrides_the_scenario(capsys):
+    assert main(["modes", "--at-s", "0.2", "--max-hz", "1", "--json",
+                 "--set", "engine.speed_rpm=1500"]) == 0
+    assert json.loads(capsys.readouterr().out)["t_s"] == pytest.approx(0.2)
+    assert main(["modes", "--at-s", "0.2", "--set", "engine.speed_rpm=slow"]) == 2
+    assert "--set engine.speed_rpm=slow" in capsys.readouterr().err

@@ -1,6 +1,7 @@
 """``twin run``: the log, the summary, and refusals of bad scenarios (one line, exit 2)."""
 
 import json
+import math
 from pathlib import Path
 
 import pytest
@@ -301,3 +302,36 @@ def test_a_run_leaves_another_runs_temporary_log_alone(tmp_path):
     assert main(["run", str(TABLE), "-o", str(out), "--duration-s", "0.05", "--quiet"]) == 0
     assert _status(out) == "complete"
     assert all(o.read_bytes() == b"another run, still writing" for o in others)
+
+
+def test_set_overrides_a_scenario_field_and_the_log_records_it(tmp_path):
+    """twin run --set KEY=VALUE: the value reaches the run (the ideal engine turns the pump at
+    1500 r/min instead of Table 7.10's 1000) and the log keeps the overrides beside the
+    scenario it attaches, so that the two reproduce the run."""
+    from twin.io.reader import RunLog
+
+    out = tmp_path / "o.mcap"
+    assert main(["run", str(TABLE), "-o", str(out), "--duration-s", "0.05", "--quiet",
+                 "--set", "engine.speed_rpm=1500"]) == 0
+    log = RunLog.open(out)
+    assert log.channels("/pump")["shaft_speed_rad_s"][-1] == pytest.approx(1500 * math.pi / 30)
+    assert log.metadata["overrides"] == "engine.speed_rpm=1500"
+    assert log.attachments["overrides.txt"].data == b"--set engine.speed_rpm=1500\n"
+
+
+@pytest.mark.parametrize("sets, words", [
+    (["engine.speed_rpm=1500,2000"], "one value per --set"),
+    (["engine.speed_rpm=fast"], "--set engine.speed_rpm=fast"),
+    (["engine.nope=1"], "unknown key"),
+    (["engine.speed_rpm=1500", "engine.speed_rpm=2000"], "set twice"),
+    (["speed"], "KEY="),
+])
+def test_bad_set_is_one_line_before_the_run(tmp_path, capsys, sets, words):
+    out = tmp_path / "o.mcap"
+    argv = ["run", str(TABLE), "-o", str(out), "--duration-s", "0.05"]
+    for s in sets:
+        argv += ["--set", s]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and words in err
+    assert not list(tmp_path.iterdir())  # nothing written

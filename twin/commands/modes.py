@@ -39,13 +39,15 @@ def configure(p: argparse.ArgumentParser) -> None:
                         "SI units; repeatable")
     p.add_argument("--freqs-hz", default="0.1,0.2,0.5,1,2,5,10,20,50",
                    help="frequencies of --response (Hz, comma-separated)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario field by its dotted path (as twin run --set)")
     p.add_argument("--json", action="store_true", help="print the modes as one JSON object")
 
 
 def execute(args: argparse.Namespace) -> int:
     from twin.analysis.linear import linearise  # noqa: PLC0415 (CLI start-up stays fast)
+    from twin.commands.run import scenario_and_overrides  # noqa: PLC0415
     from twin.cosim import TwinModel, simulate  # noqa: PLC0415
-    from twin.scenario import load_scenario  # noqa: PLC0415
 
     path = Path(args.scenario) if args.scenario else bundled_path("scenarios",
                                                                    DEFAULT_SCENARIO)
@@ -54,7 +56,7 @@ def execute(args: argparse.Namespace) -> int:
         raise TwinInputError(f"share {args.share:g}", field="--share", expected="0 < share <= 1")
     pairs = [_pair(text) for text in args.response]
     freqs = _freqs(args.freqs_hz)
-    sc = load_scenario(path)
+    sc, _ = scenario_and_overrides(path, args.set)
     step_s = sc.run.macro_step_ms * 1e-3
     if not (math.isfinite(args.at_s) and step_s <= args.at_s <= sc.run.duration_s):
         raise TwinInputError(f"time {args.at_s:g} s", file=path, field="--at-s",

@@ -26,6 +26,7 @@ from twin.resources import bundled_path
 if TYPE_CHECKING:  # pragma: no cover
     from twin.cosim import RunSummary, TwinModel
     from twin.io.sim_log import RunRecorder
+    from twin.scenario import Scenario
 
 DEFAULT_SCENARIO = "dig-clay-1500rpm.toml"
 
@@ -55,6 +56,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration-s", type=float, default=None,
                    help="stop after this simulated time (default: the scenario's)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario field by its dotted path, e.g. "
+                        "engine.speed_rpm=2000 or circuit.ls_bleed_mm=0.75; repeatable")
 
 
 def _scenario_path(arg: str | None) -> Path:
@@ -65,17 +69,17 @@ def _scenario_path(arg: str | None) -> Path:
 
 def execute(args: argparse.Namespace) -> int:
     from twin.cosim import TwinModel  # noqa: PLC0415 (CLI start-up stays fast)
-    from twin.scenario import load_scenario  # noqa: PLC0415
 
     path = _scenario_path(args.scenario)
-    sc = load_scenario(path)
+    sc, overrides = scenario_and_overrides(path, args.set)
     duration = _checked_duration(args.duration_s, sc.run.duration_s, sc.run.macro_step_ms)
     out = None if args.no_log else _checked_output(Path(args.output), path)
     with held_while_building():  # a Ctrl-C here could be lost inside CasADi
         model = TwinModel.from_scenario(sc, str(path))
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
-        summary, log = _run(model, duration, out, str(path), quiet=args.quiet or args.json)
+        summary, log = _run(model, duration, out, str(path), quiet=args.quiet or args.json,
+                            overrides=overrides)
     finally:
         signal.signal(signal.SIGTERM, previous)
     figures = summary.to_json()
@@ -120,8 +124,29 @@ def _unfinished_log_path(out: Path, status: str) -> Path:
     return out.with_name(f"{out.stem}.{kind}{out.suffix}")
 
 
+def scenario_and_overrides(path: Path, sets: list[str]) -> tuple[Scenario, dict[str, str]]:
+    """The scenario file, with its ``--set`` overrides if any (as typed, key -> text)."""
+    from twin.scenario import load_scenario  # noqa: PLC0415
+
+    if not sets:
+        return load_scenario(path), {}
+    from twin.sweep import scenario_with  # noqa: PLC0415
+
+    return scenario_with(path, sets)
+
+
+def _override_record(overrides: dict[str, str]) -> dict[str, tuple[str, bytes]]:
+    """The --set overrides as an attachment of the log: the scenario.toml attached beside it
+    and these reproduce the run (``twin run scenario.toml --set ...``)."""
+    if not overrides:
+        return {}
+    text = "".join(f"--set {k}={v}\n" for k, v in overrides.items())
+    return {"overrides.txt": ("text/plain", text.encode())}
+
+
 def _run(model: TwinModel, duration: float, out: Path | None, scenario: str, *,
-         quiet: bool) -> tuple[RunSummary, Path | None]:
+         quiet: bool, overrides: dict[str, str] | None = None
+         ) -> tuple[RunSummary, Path | None]:
     """Simulate, logging to ``out`` (None: no log); the summary and where the log went.
 
     The log is closed with the run's status whatever ends it, and put in place by
@@ -131,7 +156,10 @@ def _run(model: TwinModel, duration: float, out: Path | None, scenario: str, *,
     recorder = None
     if out is not None:
         from twin.io.sim_log import RunRecorder  # noqa: PLC0415
-        recorder = RunRecorder(part_path(out), model)
+        overrides = overrides or {}
+        recorder = RunRecorder(part_path(out), model, extra_attachments=_override_record(
+            overrides), extra_metadata={"overrides": ", ".join(
+                f"{k}={v}" for k, v in overrides.items())} if overrides else None)
     try:
         with _Progress(duration, quiet=quiet) as advance:
             _, summary = simulate(model, on_sample=recorder, progress=advance,
