@@ -53,6 +53,8 @@ def test_the_log_goes_where_asked_and_is_not_replaced_without_overwrite(tmp_path
     ({"overrides": {"engine.nope": 1}}, "engine.nope"),
     ({"duration_s": float("nan")}, "duration_s"),
     ({"duration_s": 0.0}, "duration_s"),
+    ({"duration_s": "abc"}, "duration_s"),
+    ({"overrides": {"engine..speed_rpm": 1}}, "overrides engine..speed_rpm"),
     ({"log": "run.txt"}, "log"),
 ])
 def test_bad_inputs_are_refused_before_the_run(kwargs, field):

@@ -24,7 +24,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from twin.errors import TwinInputError
 from twin.resources import bundled_path
 
 DEFAULT_SCENARIO = "dig-clay-1500rpm.toml"
@@ -72,17 +71,15 @@ def run(scenario: str | Path | None = None, *, duration_s: float | None = None,
     from twin.io.reader import RunLog  # noqa: PLC0415
     from twin.io.sim_log import RunRecorder  # noqa: PLC0415
     from twin.outputs import check_output, written_atomically  # noqa: PLC0415
-    from twin.scenario import MAX_DURATION_S, parse_scenario, scenario_document  # noqa: PLC0415
+    from twin.scenario import checked_duration, parse_scenario, scenario_document  # noqa: PLC0415
     from twin.sweep import with_values  # noqa: PLC0415
 
     path = Path(scenario) if scenario is not None else bundled_path("scenarios",
                                                                      DEFAULT_SCENARIO)
-    doc = with_values(scenario_document(path), dict(overrides or {}))
+    doc = with_values(scenario_document(path), dict(overrides or {}), where="overrides")
     sc = parse_scenario(doc, str(path))
-    duration = sc.run.duration_s if duration_s is None else float(duration_s)
-    if not sc.run.macro_step_ms * 1e-3 <= duration <= MAX_DURATION_S:  # also false for nan
-        raise TwinInputError(f"duration {duration:g} s", field="duration_s",
-                             expected=f"one macro step to {MAX_DURATION_S:g} s")
+    duration = sc.run.duration_s if duration_s is None else checked_duration(
+        duration_s, sc.run.macro_step_ms, field="duration_s")
     tmp = tempfile.TemporaryDirectory(prefix="twin-run-") if log is None else None
     log_path = Path(tmp.name) / "run.mcap" if tmp is not None else Path(log)
     check_output(log_path, field="log", force=overwrite, suffix=".mcap",

@@ -596,6 +596,8 @@ class TwinState:
     u: np.ndarray
     y: np.ndarray
     tip_force: Any = None  # last twin.soil.TipForce (None out of the soil or without soil)
+    #: the world force (N) soil and payload put on the tip in the last step, as applied
+    tip_force_world: Any = None
     op_state: Any = None  # the operator's memory (e.g. integral of the tracking error)
     step_index: int = 0  # macro steps taken: t = step_index * dt, exact on the step grid
 
@@ -776,6 +778,7 @@ def _soil_force(model: TwinModel, s: TwinState) -> tuple[np.ndarray | None, floa
     s.tip_force = tf
     fz_payload = -s.contact.fill.weight
     f = np.array([tf.fx, 0.0, tf.fz + fz_payload])
+    s.tip_force_world = f
     return f, -float(f @ v)
 
 

@@ -15,6 +15,7 @@ model is built (:meth:`twin.cosim.TwinModel.from_scenario`).
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -297,6 +298,20 @@ def parse_scenario(doc: dict[str, Any], file: str = "<scenario>") -> Scenario:
             msg = "unknown key"
         raise TwinInputError(msg, file=file, field=_loc(err) or None,
                              expected=_expected(err) or None) from None
+
+
+def checked_duration(value: Any, macro_step_ms: float, *, field: str,
+                     file: str | Path | None = None, what: str = "duration") -> float:
+    """A run time (s) a user gave (``--duration-s``, ``--at-s``, ``duration_s=``): a number
+    from one macro step to MAX_DURATION_S, else a one-line TwinInputError naming ``field``."""
+    step_s = macro_step_ms * 1e-3
+    expected = f"{step_s:g} (one macro step) to {MAX_DURATION_S:g} s"
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise TwinInputError(f"{value!r} is not a number", file=file, field=field,
+                             expected=expected)
+    if not (math.isfinite(value) and step_s <= value <= MAX_DURATION_S):
+        raise TwinInputError(f"{what} {value:g} s", file=file, field=field, expected=expected)
+    return float(value)
 
 
 def scenario_document(path: str | Path) -> dict[str, Any]:

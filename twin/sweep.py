@@ -162,18 +162,20 @@ def expand(axes: Sequence[Axis], *, paired: bool = False) -> list[tuple[dict, di
              {a.key: a.texts[i] for a, i in zip(axes, combo, strict=True)}) for combo in combos]
 
 
-def with_values(doc: Mapping[str, Any], values: Mapping[str, Any]) -> dict[str, Any]:
+def with_values(doc: Mapping[str, Any], values: Mapping[str, Any], *,
+                where: str = "--set") -> dict[str, Any]:
     """A copy of the scenario document ``doc`` with ``values`` (field path -> value) set;
-    a path the document cannot hold is a TwinInputError whose field is the path."""
+    a path the document cannot hold is a TwinInputError whose field is the path (``where``:
+    how the caller named the values, ``--set`` or ``overrides``)."""
     out = copy.deepcopy(dict(doc))
     for key, value in values.items():
-        _set(out, key, value)
+        _set(out, key, value, where)
     return out
 
 
-def _set(doc: dict, key: str, value: Any) -> None:
+def _set(doc: dict, key: str, value: Any, where: str) -> None:
     node: Any = doc
-    path = field_path(key, f"--set {key}")
+    path = field_path(key, f"{where} {key}")
     for depth, (name, index) in enumerate(path):
         last = depth == len(path) - 1
         if not isinstance(node, dict):

@@ -126,7 +126,8 @@ def test_twin_modes_json(capsys):
 
 
 @pytest.mark.parametrize("argv, field", [
-    (["--at-s", "99"], "--at-s"),
+    (["--at-s", "1e6"], "--at-s"),
+    (["--at-s", "0"], "--at-s"),
     (["--at-s", "nan"], "--at-s"),
     (["--at-s", "1", "--max-hz", "0"], "--max-hz"),
     (["--at-s", "1", "--share", "1.5"], "--share"),
@@ -277,3 +278,50 @@ def test_twin_modes_set_overrides_the_scenario(capsys):
     assert json.loads(capsys.readouterr().out)["t_s"] == pytest.approx(0.2)
     assert main(["modes", "--at-s", "0.2", "--set", "engine.speed_rpm=slow"]) == 2
     assert "--set engine.speed_rpm=slow" in capsys.readouterr().err
+
+
+def test_an_integrator_is_neutral_whatever_the_sign_of_its_round_off():
+    """A free coordinate (the swing angle with nothing acting on it) has the eigenvalue 0;
+    numerically +-1e-14, which must not read as growing or as a decaying real mode."""
+    from twin.analysis.linear import LinearModel, Mode
+
+    for tiny in (1e-14, -1e-14, 0.0):
+        md = Mode(complex(tiny, 0.0), (("swing.angle", 1.0),))
+        assert md.kind == "neutral" and md.neutral
+        assert math.isnan(md.damping_ratio) and md.time_constant_s == math.inf
+    grow = Mode(complex(0.5, 0.0), (("x", 1.0),))
+    assert grow.kind == "growing" and grow.time_constant_s == pytest.approx(-2.0)
+    lin = LinearModel(np.zeros((1, 1)), ("swing.angle",), 0.0, np.zeros(1))
+    assert [m.kind for m in lin.modes()] == ["neutral"]
+
+
+def test_twin_modes_json_writes_a_neutral_modes_damping_as_null(capsys):
+    assert main(["modes", "--at-s", "0.5", "--max-hz", "0.001", "--json"]) == 0
+    modes = json.loads(capsys.readouterr().out)["modes"]
+    neutral = [m for m in modes if m["kind"] == "neutral"]
+    assert neutral and all(m["damping_ratio"] is None for m in neutral)
+    assert any("swing.angle" in m["dominant_states"] for m in neutral)
+
+
+def test_twin_modes_after_the_scenarios_end(capsys):
+    """The machine at rest after its cycle is a state to study: --at-s may pass the
+    scenario's run.duration_s (13 s for Table 7.10), up to twin run's 3600 s."""
+    assert main(["modes", "--at-s", "13.2", "--max-hz", "0.001", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["t_s"] == pytest.approx(13.2)
+
+
+def test_twin_modes_refuses_a_held_output_and_holding_everything(capsys, monkeypatch):
+    import twin.cosim
+
+    monkeypatch.setattr(twin.cosim, "simulate", lambda *a, **k: pytest.fail("ran"))
+    assert main(["modes", "--at-s", "0.5", "--hold", "boom.x_spool",
+                 "--response", "boom.pilot:boom.x_spool"]) == 2
+    assert "is held" in capsys.readouterr().err
+    from twin.analysis.linear import model_names
+    from twin.cosim import TwinModel
+
+    model = TwinModel.from_scenario(load_scenario(bundled_path(
+        "scenarios", "table-7-10-duty-cycle.toml")))
+    every = [a for n in model_names(model)[0] for a in ("--hold", n)]
+    assert main(["modes", "--at-s", "0.5", *every]) == 2
+    assert "every state is held" in capsys.readouterr().err

@@ -34,6 +34,18 @@ participation factors ``p_ki = |l_ki r_ki| / sum_i |l_ki r_ki|`` (right eigenvec
 left ``l_k``; Perez-Arriaga, Verghese & Schweppe 1982): they do not depend on the units or
 scaling of the states.
 
+Read the modes as those of the frozen-time model. Away from rest a state in transit has a
+Jacobian of its own making: a chamber whose pressure rises at dp/dt has the diagonal term
+(beta'(p) / beta) dp/dt, positive while its bulk modulus grows with pressure (entrained air),
+and it shows as a growing real mode without the machine being unstable. An oscillatory
+mode with negative damping is a better sign of a self-excited oscillation, to be checked in
+the run.
+
+The twin's own soil model is planar (the world x-z plane: the bundled cycles dig at swing 0).
+The linear model turns the frozen soil force with the swing instead, so that a swing
+perturbation does not meet the spring r F_x that a world-fixed force would make; for the
+other coordinates the two agree.
+
 The frequency response from an input that can be varied (a pilot pressure, the shaft speed)
 to a circuit output or a state is ``H(j w) = C (j w I - A)^-1 B + D``
 (:meth:`LinearModel.frequency_response`).
@@ -52,6 +64,9 @@ import numpy as np
 #: range keeps the truncation error (h^2) and round-off (eps/h) both below 1e-8 relative
 THETA_STEP_RAD = 1e-6
 RATE_STEP_RAD_S = 1e-6
+#: eigenvalues smaller than this (1/s; a time constant of 11.6 days) are integrators: the
+#: swing angle with nothing acting on it comes out as +-1e-14 1/s, its sign round-off
+NEUTRAL_RATE_1_S = 1e-6
 
 
 @dataclass(frozen=True)
@@ -123,7 +138,24 @@ class Mode:
     participation: tuple[tuple[str, float], ...] = field(repr=False)  # (state, share), summing to 1
 
     @property
+    def neutral(self) -> bool:
+        """An integrator (|lambda| below NEUTRAL_RATE_1_S: a free coordinate such as the
+        swing angle with nothing acting on it); its sign is round-off."""
+        return abs(self.eigenvalue) < NEUTRAL_RATE_1_S
+
+    @property
+    def kind(self) -> str:
+        """``neutral``, ``oscillatory``, ``real`` (decaying) or ``growing``."""
+        if self.neutral:
+            return "neutral"
+        if self.eigenvalue.real > 0.0:
+            return "growing"
+        return "oscillatory" if self.oscillatory else "real"
+
+    @property
     def natural_frequency_hz(self) -> float:
+        """|lambda| / 2 pi: a frequency for an oscillatory mode, a rate (1 / (2 pi tau)) for a
+        real one."""
         return abs(self.eigenvalue) / (2.0 * math.pi)
 
     @property
@@ -132,9 +164,11 @@ class Mode:
 
     @property
     def damping_ratio(self) -> float:
-        """-Re(lambda) / |lambda|: 1 for a real decaying mode, < 0 if it grows."""
-        mag = abs(self.eigenvalue)
-        return -self.eigenvalue.real / mag if mag > 0.0 else 1.0
+        """-Re(lambda) / |lambda|: 1 for a real decaying mode, < 0 if it grows, NaN for a
+        neutral one (undefined)."""
+        if self.neutral:
+            return math.nan
+        return -self.eigenvalue.real / abs(self.eigenvalue)
 
     @property
     def oscillatory(self) -> bool:
@@ -142,18 +176,22 @@ class Mode:
 
     @property
     def time_constant_s(self) -> float:
-        """-1 / Re(lambda) (inf for an undamped or integrating mode, negative if it grows)."""
-        re = self.eigenvalue.real
-        return -1.0 / re if re != 0.0 else math.inf
+        """-1 / Re(lambda): inf for a neutral mode, negative if it grows."""
+        if self.neutral or self.eigenvalue.real == 0.0:
+            return math.inf
+        return -1.0 / self.eigenvalue.real
 
     def dominant(self, share: float = 0.1) -> tuple[tuple[str, float], ...]:
         """The states with at least ``share`` of the participation, largest first."""
         return tuple((n, p) for n, p in self.participation if p >= share)
 
     def to_json(self) -> dict[str, Any]:
-        return {"natural_frequency_hz": self.natural_frequency_hz,
+        """Edge units in the keys; an undefined figure (a neutral mode's damping) is NaN,
+        which strict JSON output writes as null."""
+        return {"kind": self.kind, "natural_frequency_hz": self.natural_frequency_hz,
                 "damped_frequency_hz": self.damped_frequency_hz,
                 "damping_ratio": self.damping_ratio,
+                "time_constant_s": self.time_constant_s,
                 "eigenvalue_re_1_s": self.eigenvalue.real,
                 "eigenvalue_im_1_s": abs(self.eigenvalue.imag),
                 "dominant_states": {n: round(p, 4) for n, p in self.dominant()}}
@@ -179,11 +217,17 @@ def model_names(model: Any) -> tuple[tuple[str, ...], tuple[str, ...], tuple[str
     """Names the linear model of ``model`` (a :class:`twin.cosim.TwinModel`) will have, known
     before any run: (states, inputs that can be varied, circuit outputs)."""
     m, c = model.machine, model.circuit
-    joints = [n for n in m.joint_names if n not in m.passive_joints]
+    joints = [m.joint_names[i] for i in _independent(m)]
     states = tuple([f"{j}.angle" for j in joints] + [f"{j}.rate" for j in joints]
                    + list(c.state_names))
     inputs = tuple(c.input_names[i] for i in _free_inputs(model))
     return states, inputs, tuple(c.output_names)
+
+
+def _independent(machine: Any) -> list[int]:
+    """Positions in q of the independent joints (every joint not passive), in q order."""
+    return [i for i in range(machine.model.nq)
+            if machine.joint_names[i] not in machine.passive_joints]
 
 
 def _free_inputs(model: Any) -> list[int]:
@@ -204,15 +248,12 @@ class CoupledRates:
     def __init__(self, model: Any, state: Any) -> None:
         m = model.machine
         self.model, self.state = model, state
-        self.independent = [i for i in range(m.model.nq)
-                            if m.joint_names[i] not in m.passive_joints]
+        self.independent = _independent(m)
         self.u0 = np.array(state.u, dtype=float)
         self.u0[model.u_shaft] = state.omega.omega_rad_s
-        self.tip = None if state.contact is None else _frozen_tip_force(state)
+        self.tip = None if state.tip_force_world is None else _frozen_tip_force(state)
         self.swing_iq = m.q_index(m.swing_joint)
-        joints = [m.joint_names[i] for i in self.independent]
-        self.names = tuple([f"{j}.angle" for j in joints] + [f"{j}.rate" for j in joints]
-                           + list(model.circuit.state_names))
+        self.names = model_names(model)[0]
         ind = self.independent
         self.w0 = np.concatenate([state.mech.q[ind], state.mech.v[ind], state.x])
 
@@ -313,9 +354,5 @@ def linearise(model: Any, state: Any) -> LinearModel:
 
 
 def _frozen_tip_force(state: Any) -> np.ndarray:
-    """The world tip force the last step applied (soil and payload), held constant."""
-    tf = state.tip_force
-    payload = -state.contact.fill.weight
-    if tf is None:
-        return np.array([0.0, 0.0, payload])
-    return np.array([tf.fx, 0.0, tf.fz + payload])
+    """The world tip force (soil and payload, N) the run's last step applied."""
+    return np.array(state.tip_force_world, dtype=float)

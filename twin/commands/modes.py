@@ -48,6 +48,7 @@ def execute(args: argparse.Namespace) -> int:
     from twin.analysis.linear import linearise  # noqa: PLC0415 (CLI start-up stays fast)
     from twin.commands.run import scenario_and_overrides  # noqa: PLC0415
     from twin.cosim import TwinModel, simulate  # noqa: PLC0415
+    from twin.scenario import checked_duration  # noqa: PLC0415
 
     path = Path(args.scenario) if args.scenario else bundled_path("scenarios",
                                                                    DEFAULT_SCENARIO)
@@ -57,11 +58,8 @@ def execute(args: argparse.Namespace) -> int:
     pairs = [_pair(text) for text in args.response]
     freqs = _freqs(args.freqs_hz)
     sc, _ = scenario_and_overrides(path, args.set)
-    step_s = sc.run.macro_step_ms * 1e-3
-    if not (math.isfinite(args.at_s) and step_s <= args.at_s <= sc.run.duration_s):
-        raise TwinInputError(f"time {args.at_s:g} s", file=path, field="--at-s",
-                             expected=f"{step_s:g} (one macro step) to the scenario's "
-                                      f"run.duration_s {sc.run.duration_s:g} s")
+    # past the scenario's end too: the machine at rest after its cycle is a state to study
+    checked_duration(args.at_s, sc.run.macro_step_ms, field="--at-s", file=path, what="time")
     with held_while_building():  # a Ctrl-C here could be lost inside CasADi
         model = TwinModel.from_scenario(sc, str(path))
     _check_names(model, args.hold, pairs)
@@ -131,7 +129,13 @@ def _check_names(model, hold: list[str], pairs: list[tuple[str, str]]) -> None:
             raise TwinInputError(f"no state {name!r}", field="--hold",
                                  expected="a state of the model (e.g. boom.x_spool, p_ls, "
                                           "pump.alpha, boom.rate)")
+    if hold and set(hold) >= set(states):
+        raise TwinInputError("every state is held: nothing is left to move", field="--hold",
+                             expected="some of the states")
     for inp, outp in pairs:
+        if outp in hold:
+            raise TwinInputError(f"{outp!r} is held: its response is 0 at every frequency",
+                                 field="--response", expected="an output that is not held")
         if inp not in inputs:
             raise TwinInputError(f"no input {inp!r}", field="--response",
                                  expected=f"an input: {', '.join(inputs)}")
@@ -149,20 +153,24 @@ def _check_positive(value: float, field: str, expected: str) -> None:
 def _mode_json(md, share: float) -> dict:
     out = md.to_json()
     out["dominant_states"] = {n: round(p, 4) for n, p in md.dominant(share)}
-    out["kind"] = _kind(md)
     return out
 
 
-def _kind(md) -> str:
-    if md.eigenvalue.real > 0.0:
-        return "growing"
-    return "oscillatory" if md.oscillatory else "real"
-
-
 def _print_table(name: str, t_s: float, modes: list, share: float) -> None:
+    """Oscillatory modes by natural frequency and damping ratio, real ones by their time
+    constant (their |lambda| / 2 pi is a rate, not a frequency)."""
     print(f"{name}: modes at t = {t_s:.3f} s (pilots, engine speed and soil force frozen)")
-    print(f"  {'f_n [Hz]':>9}  {'zeta':>7}  {'kind':<11}  states taking part (>= {share:.0%})")
+    print(f"  {'f_n [Hz]':>9}  {'zeta':>7}  {'tau [s]':>9}  {'kind':<11}  "
+          f"states taking part (>= {share:.0%})")
     for md in modes:
         states = ", ".join(f"{n} {p:.0%}" for n, p in md.dominant(share))
-        print(f"  {md.natural_frequency_hz:9.3f}  {md.damping_ratio:7.3f}  {_kind(md):<11}  "
-              f"{states}")
+        if md.oscillatory and not md.neutral:
+            figures = f"{md.natural_frequency_hz:9.3f}  {md.damping_ratio:7.3f}  {'':>9}"
+        else:
+            tau = "inf" if md.neutral else f"{md.time_constant_s:9.3g}"
+            figures = f"{'':>9}  {'':>7}  {tau:>9}"
+        print(f"  {figures}  {md.kind:<11}  {states}")
+    if any(md.kind == "growing" and not md.oscillatory for md in modes):
+        print("  (a growing real mode of a state in transit is often the transient's own growth,"
+              " e.g. a chamber's bulk modulus rising with its pressure: not an instability"
+              " by itself; see twin.analysis.linear)")

@@ -94,15 +94,11 @@ def execute(args: argparse.Namespace) -> int:
 
 def _checked_duration(arg: float | None, scenario_s: float, macro_step_ms: float) -> float:
     """The run's duration: ``--duration-s`` if given, held to the scenario's bounds."""
-    from twin.scenario import MAX_DURATION_S  # noqa: PLC0415
+    from twin.scenario import checked_duration  # noqa: PLC0415
 
     if arg is None:
         return scenario_s
-    step_s = macro_step_ms * 1e-3
-    if not (math.isfinite(arg) and step_s <= arg <= MAX_DURATION_S):
-        raise TwinInputError(f"duration {arg:g} s", field="--duration-s",
-                             expected=f"{step_s:g} (one macro step) to {MAX_DURATION_S:g} s")
-    return arg
+    return checked_duration(arg, macro_step_ms, field="--duration-s")
 
 
 def _checked_output(out: Path, scenario: Path) -> Path:
