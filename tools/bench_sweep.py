@@ -30,7 +30,7 @@ def _cases(n: int, duration_s: float) -> list[sweep.Case]:
 
 def _timed(run) -> tuple[float, list[dict]]:
     rows: dict[int, dict] = {}
-    sweep._WORKER_PARTS.clear()  # each backend builds its circuit once, as a worker does
+    sweep._worker_parts().clear()  # each backend builds its circuit once, as a worker does
     t0 = time.perf_counter()
     run(lambda i, row: rows.__setitem__(i, row))
     return time.perf_counter() - t0, [rows[i] for i in sorted(rows)]

@@ -165,10 +165,12 @@ class TwinModel:
         limits, reach, strokes, soil type).
 
         ``parts``: a memo the caller keeps between builds (a sweep's worker does). The
-        machine, the circuit and the operator's plan are read-only, so scenarios with the same
-        machine, circuit or operator fields share them: the circuit is ~80 % of a valve-table
-        build (~0.3 s CPU, ~20 s more on a first C compilation), the tip-space plan of a
-        dig cycle ~2.5 s (an inverse kinematics solve every 50 ms of the trajectory)."""
+        machine, the circuit and the operator's plan are reused, so scenarios with the same
+        machine, circuit or operator fields (and unchanged files) share them; a memo is
+        for one thread (a Machine's Pinocchio work areas are written by every step). The
+        circuit is ~80 % of a valve-table build (~0.3 s CPU, ~20 s more on a first C
+        compilation), the tip-space plan of a dig cycle ~2.5 s (an inverse kinematics
+        solve every 50 ms of the trajectory)."""
         base = _base_dir(scenario_file, base_dir)
         machine = _scenario_machine(sc, scenario_file, base, parts)
         circuit = _memo(parts, ("circuit", _machine_key(sc, base), _circuit_key(sc, base)),
@@ -211,7 +213,7 @@ def check_scenario(sc: Scenario, scenario_file: str | None = None,
     machine = _scenario_machine(sc, scenario_file, base, parts)
     _memo(parts, ("circuit files", _circuit_key(sc, base)),
           lambda: _circuit_parameters(sc, scenario_file, base))
-    _memo(parts, ("engine", sc.engine.model, _path_or_none(sc.engine.params, base)),
+    _memo(parts, ("engine", sc.engine.model, _file_key(_path_or_none(sc.engine.params, base))),
           lambda: _scenario_engine(sc, scenario_file, base))
     plan = _memo(parts, _plan_key(sc, base), lambda: operator_plan(machine, sc, scenario_file))
     _memo(parts, ("pose", *_plan_key(sc, base), sc.initial.model_dump_json()),
@@ -234,8 +236,24 @@ def _base_dir(scenario_file: str | None, base_dir: Path | None) -> Path:
     return base_dir or (Path(scenario_file).parent if scenario_file else Path.cwd())
 
 
+def _file_key(path: Path | None) -> tuple | None:
+    """A named file in a memo key: its path and (st_mtime_ns, st_size), so that a file
+    edited between two builds (a long-lived Dask worker, the next sweep) is read anew."""
+    if path is None:
+        return None
+    try:
+        stat = path.stat()
+    except OSError:  # not kept: the build that follows reports the file
+        return (path,)
+    return (path, stat.st_mtime_ns, stat.st_size)
+
+
+def _machine_files(sc: Scenario, base: Path) -> tuple[Path | None, Path | None]:
+    return _path_or_none(sc.machine.urdf, base), _path_or_none(sc.machine.machine, base)
+
+
 def _machine_key(sc: Scenario, base: Path) -> tuple:
-    return (_path_or_none(sc.machine.urdf, base), _path_or_none(sc.machine.machine, base))
+    return tuple(_file_key(p) for p in _machine_files(sc, base))
 
 
 def _plan_key(sc: Scenario, base: Path) -> tuple:
@@ -244,18 +262,18 @@ def _plan_key(sc: Scenario, base: Path) -> tuple:
 
 def _circuit_key(sc: Scenario, base: Path) -> tuple:
     c = sc.circuit
-    return (_path_or_none(c.pump, base), _path_or_none(c.valve, base),
+    return (_file_key(_path_or_none(c.pump, base)), _file_key(_path_or_none(c.valve, base)),
             c.pump_displacement_cm3_r, c.ls_bleed_mm)
 
 
 def _scenario_machine(sc: Scenario, scenario_file: str | None, base: Path,
                       parts: dict | None) -> Machine:
-    urdf, data = _machine_key(sc, base)
+    urdf, data = _machine_files(sc, base)
 
     def load() -> Machine:
         with _named_by(scenario_file, {"machine.urdf": urdf, "machine.machine": data}):
             return Machine.load(urdf, data)
-    return _memo(parts, ("machine", urdf, data), load)
+    return _memo(parts, ("machine", *_machine_key(sc, base)), load)
 
 
 def _circuit_files(sc: Scenario, base: Path) -> dict[str, Path | None]:

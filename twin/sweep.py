@@ -10,7 +10,7 @@ any run starts, then runs through :meth:`twin.cosim.TwinModel.from_scenario` and
 swept values and a status: ``complete``, ``diverged: ...``, ``error: ...`` or ``interrupted``.
 
 The model is deterministic, so a case's figures do not depend on where it ran (only the wall
-time and the real-time factor do). Each worker process keeps the machine, circuits and
+time and the real-time factor do). Each worker thread keeps the machine, circuits and
 operator plans it built (:data:`_WORKER_PARTS`): a case whose circuit and operator fields
 are those of an earlier case skips most of its model build (~0.25 s of ~0.3 s for Table
 7.10, ~2.5 s of ~2.6 s for a dig cycle's tip-space plan).
@@ -25,6 +25,7 @@ import math
 import os
 import re
 import signal
+import threading
 import tomllib
 import uuid
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -302,18 +303,21 @@ def log_name(index: int, width: int, texts: Mapping[str, str]) -> str:
 # ============================================================================================
 # one case (in a worker process, a Dask worker, or in this process)
 
-#: a process's memo of machines, circuits, operator plans and checks made (see
-#: TwinModel.from_scenario and check_scenario)
-_WORKER_PARTS: dict = {}
+#: each thread's memo of machines, circuits, operator plans and checks made (see
+#: TwinModel.from_scenario and check_scenario), in ``.parts``. Per thread, not per process:
+#: a Machine holds Pinocchio work areas that a step writes and reads back, so two cases
+#: running in threads of one Dask worker (nthreads > 1) must not share it
+_WORKER_PARTS = threading.local()
 #: entries kept at most (then it starts anew): a circuit holds its CasADi functions (MBs)
 _MAX_WORKER_PARTS = 64
 
 
 def _worker_parts() -> dict:
-    """This process's memo, emptied first when it holds more than its bound."""
-    if len(_WORKER_PARTS) > _MAX_WORKER_PARTS:
-        _WORKER_PARTS.clear()
-    return _WORKER_PARTS
+    """This thread's memo, emptied first when it holds more than its bound."""
+    parts = getattr(_WORKER_PARTS, "parts", None)
+    if parts is None or len(parts) > _MAX_WORKER_PARTS:
+        parts = _WORKER_PARTS.parts = {}
+    return parts
 
 
 def run_case(case: Case, scenario_file: str) -> dict[str, Any]:

@@ -270,3 +270,44 @@ def test_a_stopped_workers_partial_log_is_removed_whatever_its_pid(tmp_path):
     folder.mkdir()
     _remove_partial_log(log)
     assert not worker_part.exists() and other.exists() and folder.is_dir()
+
+
+def test_each_thread_has_its_own_memo():
+    """A Machine holds Pinocchio work areas: cases in threads of one Dask worker
+    (nthreads > 1) must not share it. One thread keeps its memo between cases."""
+    import threading
+
+    here = twin.sweep._worker_parts()
+    here["mark"] = "this thread's"
+    assert twin.sweep._worker_parts() is here
+    there = []
+    thread = threading.Thread(target=lambda: there.append(twin.sweep._worker_parts()))
+    thread.start()
+    thread.join()
+    assert there[0] is not here and "mark" not in there[0]
+    del here["mark"]
+
+
+def test_a_named_file_edited_between_two_cases_is_read_anew(tmp_path):
+    """A long-lived worker's memo is keyed on the files' (mtime, size), not their paths."""
+    import shutil
+
+    from twin.cosim import check_scenario
+    from twin.errors import TwinInputError
+    from twin.resources import data_path
+    from twin.scenario import parse_scenario, scenario_document
+
+    valve, machine = tmp_path / "valve.toml", tmp_path / "machine.toml"
+    shutil.copy(data_path("dpx100.toml"), valve)
+    shutil.copy(bundled_path("urdf", "es850zt.machine.toml"), machine)
+    doc = scenario_document(TABLE)
+    doc["circuit"] = {**doc.get("circuit", {}), "valve": str(valve)}
+    doc["machine"] = {**doc.get("machine", {}), "machine": str(machine)}
+    sc, memo = parse_scenario(doc, str(TABLE)), {}
+    check_scenario(sc, str(TABLE), parts=memo)
+    for edited, field in ((valve, "circuit.valve"), (machine, "machine.machine")):
+        good = edited.read_text()
+        edited.write_text(good + "\nnot toml at all\n")
+        with pytest.raises(TwinInputError, match=field.replace(".", r"\.")):
+            check_scenario(sc, str(TABLE), parts=memo)
+        edited.write_text(good)
