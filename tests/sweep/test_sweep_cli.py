@@ -156,12 +156,15 @@ def test_a_bad_case_is_one_line_naming_the_scenario_the_set_and_the_field(
     (["--set", "engine.speed_rpm=1000", "--dask", "tcp://h:1", "--workers", "2"],
      "--workers: a running Dask cluster has its own workers"),
     (["--set", "engine.speed_rpm=1000", "--logs", "{out}/logs"], "{out}/logs: --logs: is where"),
+    (["--set", "engine.speed_rpm=1000", "--logs", "{dir}/x/../sweep.csv"],
+     "{dir}/x/../sweep.csv: --logs: is where"),
 ])
 def test_bad_options_are_one_line(tmp_path, capsys, args, says):
     out = tmp_path / "sweep.csv"
-    assert _sweep(*[a.format(out=out) for a in args], "-o", str(out)) == 2
+    assert _sweep(*[a.format(out=out, dir=tmp_path) for a in args], "-o", str(out)) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and err.startswith(f"twin sweep: {says.format(out=out)}")
+    assert len(err.splitlines()) == 1
+    assert err.startswith(f"twin sweep: {says.format(out=out, dir=tmp_path)}")
     assert not out.exists()
 
 

@@ -99,8 +99,10 @@ def _check_workers(workers: int | None, address: str | None) -> None:
 
 def _checked_log_dir(folder: Path, table: Path) -> Path:
     """The --logs folder: an existing folder, or one that can be made (made after the checks),
-    not at the table's path (making it would take the table's place)."""
-    if table.absolute() in (folder.absolute(), *folder.absolute().parents):
+    not at the table's path (making it would take the table's place). Resolved: ``x/../a.csv``
+    and a link to the table's path are the table's path too."""
+    where = folder.resolve(strict=False)
+    if table.resolve(strict=False) in (where, *where.parents):
         raise TwinInputError("is where the sweep table goes", file=folder, field="--logs",
                              expected="a folder apart from -o")
     check_folder(folder, field="--logs", expected="a folder for the logs")
