@@ -228,12 +228,29 @@ def prepare_cases(scenario_file: Path, doc: Mapping[str, Any], axes: Sequence[Ax
             # the memo: equal machine, operator, soil fields are checked once, and a serial
             # sweep (this process) then runs with the machine and plans made here
             check_scenario(sc, file, parts=_worker_parts())
-            seconds = duration(sc)
         except TwinInputError as exc:
             raise _blamed(exc, file, texts) from None
+        seconds = _case_duration(duration, sc, file, texts)
         log = None if log_dir is None else log_dir / log_name(index, width, texts)
         cases.append(Case(index, values, texts, case_doc, seconds, log))
     return cases
+
+
+#: the scenario fields the CLI's --duration-s check reads (the scenario's duration, and its
+#: macro step as the shortest run)
+DURATION_FIELDS = ("run.duration_s", "run.macro_step_ms")
+
+
+def _case_duration(duration: Callable[[Any], float], sc: Any, file: str,
+                   texts: Mapping[str, str]) -> float:
+    """``duration(sc)``; its error is the case's --set values' only when one of them is a
+    field it reads (else it is the option's, reported as ``twin run`` reports it)."""
+    try:
+        return duration(sc)
+    except TwinInputError as exc:
+        if any(_caused_by(field, texts) for field in DURATION_FIELDS):
+            raise _blamed(exc, file, texts) from None
+        raise
 
 
 def scenario_with(scenario_file: Path, sets: Sequence[str]) -> tuple[Any, dict[str, str]]:

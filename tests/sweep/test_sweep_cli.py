@@ -156,6 +156,8 @@ def test_a_bad_case_is_one_line_naming_the_scenario_the_set_and_the_field(
     (["--set", "engine.speed_rpm=1000", "--dask", "tcp://h:1", "--workers", "2"],
      "--workers: a running Dask cluster has its own workers"),
     (["--set", "engine.speed_rpm=1000", "--logs", "{out}/logs"], "{out}/logs: --logs: is where"),
+    (["--set", "engine.speed_rpm=1500", "--duration-s", "0"],  # not the engine speed's fault
+     "--duration-s: duration 0 s (expected 0.001 (one macro step) to 3600 s)"),
     (["--set", "engine.speed_rpm=1000", "--logs", "{dir}/x/../sweep.csv"],
      "{dir}/x/../sweep.csv: --logs: is where"),
 ])
