@@ -124,3 +124,20 @@ def test_a_dangling_link_at_the_output_is_refused_before_the_work(tmp_path):
     out.symlink_to(tmp_path / "gone.mcap")
     with pytest.raises(TwinInputError, match="output exists"):
         check_output(out, field="-o", force=False, suffix=".mcap")
+
+
+def test_put_in_place_keeps_a_file_that_appeared_unless_told_to_replace_it(tmp_path):
+    """The rename of written_atomically, for results written elsewhere (a sweep's case
+    logs, written by the workers)."""
+    from twin.outputs import OutputAppeared, put_in_place
+
+    out, part = tmp_path / "case.mcap", tmp_path / "case.mcap.1.part"
+    out.write_bytes(b"theirs")
+    part.write_bytes(b"ours")
+    with pytest.raises(OutputAppeared) as err:
+        put_in_place(part, out, replace=False)
+    assert err.value.kept == tmp_path / "case.new.mcap" and str(err.value.kept) in str(err.value)
+    assert out.read_bytes() == b"theirs" and err.value.kept.read_bytes() == b"ours"
+    part.write_bytes(b"ours again")
+    put_in_place(part, out, replace=True)
+    assert out.read_bytes() == b"ours again" and not part.exists()

@@ -117,17 +117,37 @@ def written_atomically(out: Path, *, replace: bool) -> Iterator[Path]:
     kept = None
     try:
         yield part
-        try:
-            if replace:
-                os.replace(part, out)
-            elif not _put_if_absent(part, out):
-                kept = _keep(part, out)
-                raise _appeared(out, kept)
-        except OSError as exc:  # e.g. ``out`` became a directory while we worked
-            raise TwinInputError(f"cannot write ({exc.strerror})", file=out) from None
+        put_in_place(part, out, replace=replace)
+    except OutputAppeared as exc:
+        kept = exc.kept
+        raise
     finally:
         if kept != part and not part.is_dir():  # never remove what the user made there
             part.unlink(missing_ok=True)
+
+
+class OutputAppeared(TwinInputError):
+    """A file appeared at the output while the command ran; the result is at ``kept``."""
+
+    def __init__(self, out: Path, kept: Path) -> None:
+        super().__init__(f"a file appeared here while the command ran: not replaced; the "
+                         f"result is in {kept}", file=out,
+                         expected="--force to replace it, or another output name")
+        self.kept = kept
+
+
+def put_in_place(part: Path, out: Path, *, replace: bool) -> None:
+    """Rename the finished ``part`` to ``out``. ``replace`` (``--force``): an existing
+    ``out`` is replaced; without it, one that appeared after :func:`check_output` is left
+    alone and :class:`OutputAppeared` names it and where the result went (beside it, at
+    :func:`kept_path`, else still at ``part``). A rename that fails is a TwinInputError."""
+    try:
+        if replace:
+            os.replace(part, out)
+        elif not _put_if_absent(part, out):
+            raise OutputAppeared(out, _keep(part, out))
+    except OSError as exc:  # e.g. ``out`` became a directory while we worked
+        raise TwinInputError(f"cannot write ({exc.strerror})", file=out) from None
 
 
 def _put_if_absent(part: Path, target: Path) -> bool:
@@ -159,9 +179,3 @@ def _keep(part: Path, out: Path) -> Path:
     except OSError:
         pass
     return part
-
-
-def _appeared(out: Path, kept: Path) -> TwinInputError:
-    return TwinInputError(f"a file appeared here while the command ran: not replaced; the "
-                          f"result is in {kept}", file=out,
-                          expected="--force to replace it, or another output name")

@@ -22,7 +22,6 @@ import copy
 import itertools
 import logging
 import math
-import os
 import re
 import signal
 import threading
@@ -59,8 +58,9 @@ class Axis:
 
 @dataclass(frozen=True)
 class Case:
-    """One run of a sweep: its swept values, its scenario document, how long it runs and
-    where its log goes (None: no log)."""
+    """One run of a sweep: its swept values, its scenario document, how long it runs,
+    where its log goes (None: no log) and whether a log already there is replaced
+    (``--force``; else a log that appeared meanwhile is kept and the case is an error)."""
 
     index: int
     values: dict[str, Any]
@@ -68,6 +68,7 @@ class Case:
     doc: dict[str, Any]
     duration_s: float
     log: Path | None = None
+    replace_log: bool = False
 
     def label(self) -> str:
         """``engine.speed_rpm=1500, soil.type=clay``: the case as the user's --set named it."""
@@ -207,12 +208,12 @@ def _set(doc: dict, key: str, value: Any) -> None:
 
 def prepare_cases(scenario_file: Path, doc: Mapping[str, Any], axes: Sequence[Axis], *,
                   paired: bool, duration: Callable[[Any], float],
-                  log_dir: Path | None = None) -> list[Case]:
+                  log_dir: Path | None = None, replace_logs: bool = False) -> list[Case]:
     """The sweep's cases, each validated as ``twin run`` validates a scenario.
 
     ``duration(scenario) -> s``: how long a case runs (the CLI's --duration-s check). An
     invalid case is a :class:`TwinInputError` naming the scenario, the --set values of the
-    case that caused it and the field."""
+    case that caused it and the field. ``replace_logs`` (``--force``): see :class:`Case`."""
     from twin.cosim import check_scenario  # noqa: PLC0415 (pinocchio, casadi)
     from twin.scenario import parse_scenario  # noqa: PLC0415
 
@@ -232,7 +233,7 @@ def prepare_cases(scenario_file: Path, doc: Mapping[str, Any], axes: Sequence[Ax
             raise _blamed(exc, file, texts) from None
         seconds = _case_duration(duration, sc, file, texts)
         log = None if log_dir is None else log_dir / log_name(index, width, texts)
-        cases.append(Case(index, values, texts, case_doc, seconds, log))
+        cases.append(Case(index, values, texts, case_doc, seconds, log, replace_logs))
     return cases
 
 
@@ -358,7 +359,7 @@ def run_case(case: Case, scenario_file: str) -> dict[str, Any]:
         row["status"] = f"{ERROR}: {_problem(exc)}"
     finally:
         if recorder is not None:
-            _put_log(recorder, case.log, row)
+            _put_log(recorder, case, row)
     return row
 
 
@@ -394,16 +395,23 @@ def _toml(value: Any) -> str:
     return json.dumps(value) if isinstance(value, str) else repr(value)
 
 
-def _put_log(recorder: Any, log: Path, row: dict[str, Any]) -> None:
+def _put_log(recorder: Any, case: Case, row: dict[str, Any]) -> None:
     """Close the log with the case's status and give it its name (``row["log"]``); a log
-    that cannot be written makes the case an error."""
-    from twin.outputs import part_path  # noqa: PLC0415
+    that cannot be written, or one that appeared at its name meanwhile (without --force:
+    kept, the case's log beside it), makes the case an error."""
+    from twin.outputs import OutputAppeared, part_path, put_in_place  # noqa: PLC0415
 
+    log = case.log
     with _interruptible(_ignored_while_closing):
         try:
             recorder.close(row.get("status", INTERRUPTED))
-            os.replace(part_path(log), log)
+            put_in_place(part_path(log), log, replace=case.replace_log)
             row["log"] = str(log)
+        except OutputAppeared as exc:
+            row["status"] = f"{ERROR}: log {exc.one_line()}"
+            row["log"] = str(exc.kept)
+        except TwinInputError as exc:
+            row["status"] = f"{ERROR}: log {exc.one_line()}"
         except OSError as exc:
             row["status"] = f"{ERROR}: log {log}: {exc.strerror or exc}"
 

@@ -316,3 +316,26 @@ def test_a_named_file_edited_between_two_cases_is_read_anew(tmp_path):
         with pytest.raises(TwinInputError, match=field.replace(".", r"\.")):
             check_scenario(sc, str(TABLE), parts=memo)
         edited.write_text(good)
+
+
+@pytest.mark.parametrize("force", [False, True])
+def test_a_case_log_that_appeared_meanwhile_is_replaced_only_with_force(tmp_path, force):
+    from twin.scenario import scenario_document
+    from twin.sweep import parse_axis, prepare_cases, run_case
+
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    (case,) = prepare_cases(TABLE, scenario_document(TABLE),
+                            [parse_axis("engine.speed_rpm=1000")], paired=False,
+                            duration=lambda sc: 0.01, log_dir=logs, replace_logs=force)
+    case.log.write_bytes(b"another sweep's log")  # after the checks, before the case ends
+    row = run_case(case, str(TABLE))
+    kept = logs / f"{case.log.stem}.new.mcap"
+    if force:
+        assert row["status"] == "complete" and row["log"] == str(case.log)
+        assert case.log.read_bytes() != b"another sweep's log" and not kept.exists()
+    else:
+        assert row["status"].startswith(f"error: log {case.log}: a file appeared here")
+        assert str(kept) in row["status"] and row["log"] == str(kept)
+        assert case.log.read_bytes() == b"another sweep's log" and kept.stat().st_size > 100
+    assert not list(logs.glob("*.part"))

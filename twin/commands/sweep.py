@@ -71,7 +71,7 @@ def execute(args: argparse.Namespace) -> int:
     check_output(out, field="-o", force=args.force, suffix=".csv", inputs={"scenario": path})
     log_dir = _checked_log_dir(Path(args.logs), out) if args.logs else None
     cases = sweep.prepare_cases(
-        path, doc, axes, paired=args.zip, log_dir=log_dir,
+        path, doc, axes, paired=args.zip, log_dir=log_dir, replace_logs=args.force,
         duration=lambda sc: _checked_duration(args.duration_s, sc.run.duration_s,
                                               sc.run.macro_step_ms))
     _check_logs(cases, path, out, force=args.force)
