@@ -261,20 +261,33 @@ def test_a_running_dask_scheduler_is_used_by_its_address(tmp_path, capsys):
     assert [r["status"] for r in _rows(out)] == ["complete", "complete"]
 
 
-def test_a_stopped_workers_partial_log_is_removed_whatever_its_pid(tmp_path):
+def test_a_stopped_workers_partial_log_is_removed_but_a_live_processs_is_kept(tmp_path):
     """A pool worker writes LOG.<its pid>.part; the parent, with another pid, still finds it
-    after Ctrl-C, and leaves anything else of that name alone."""
+    after Ctrl-C (the worker has ended by then). A live process's .part is another
+    command's writing into the same folder (a second sweep), and anything else of that name
+    is the user's: both stay."""
+    import os
+    import subprocess
+    import sys
+
     from twin.commands.sweep import _remove_partial_log
 
+    ended = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                           capture_output=True, text=True, check=True)
     log = tmp_path / "case-1.mcap"
-    worker_part = tmp_path / "case-1.mcap.4242.part"
+    worker_part = tmp_path / f"case-1.mcap.{int(ended.stdout)}.part"
     worker_part.write_bytes(b"partial")
+    own_part = tmp_path / f"case-1.mcap.{os.getpid()}.part"  # a serial sweep's stopped case
+    own_part.write_bytes(b"partial")
+    live_part = tmp_path / f"case-1.mcap.{os.getppid()}.part"
+    live_part.write_bytes(b"another sweep's, being written")
     other = tmp_path / "case-1.mcap.notes.part"
     other.write_text("user's")
     folder = tmp_path / "case-1.mcap.77.part"
     folder.mkdir()
     _remove_partial_log(log)
-    assert not worker_part.exists() and other.exists() and folder.is_dir()
+    assert not worker_part.exists() and not own_part.exists()
+    assert live_part.exists() and other.exists() and folder.is_dir()
 
 
 def test_each_thread_has_its_own_memo():
