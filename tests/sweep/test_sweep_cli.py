@@ -352,3 +352,22 @@ def test_a_case_log_that_appeared_meanwhile_is_replaced_only_with_force(tmp_path
         assert str(kept) in row["status"] and row["log"] == str(kept)
         assert case.log.read_bytes() == b"another sweep's log" and kept.stat().st_size > 100
     assert not list(logs.glob("*.part"))
+
+
+@pytest.mark.parametrize("backend,runner,told", [
+    (["--dask", "local"], "run_dask", "(dask local cluster (2 workers)"),
+    ([], "run_process_pool", "(2 processes"),
+])
+def test_there_are_never_more_workers_than_cases(tmp_path, capsys, monkeypatch, backend,
+                                                 runner, told):
+    asked = []
+
+    def in_this_process(cases, scenario, on_result, *, workers, **_):
+        asked.append(workers)  # how many workers the backend would start
+        twin.sweep.run_serial(cases, scenario, on_result)
+
+    monkeypatch.setattr(twin.sweep, runner, in_this_process)
+    out = tmp_path / "sweep.csv"
+    assert _sweep("--set", "engine.speed_rpm=1000,1500", "-o", str(out), *backend,
+                  "--workers", "4") == 0
+    assert asked == [2] and told in capsys.readouterr().out

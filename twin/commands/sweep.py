@@ -44,7 +44,7 @@ def configure(p: argparse.ArgumentParser) -> None:
                    help="pair the --set lists element-wise instead of the full grid")
     p.add_argument("-o", "--output", required=True, help="the table of the cases (CSV)")
     p.add_argument("--workers", type=int, default=None,
-                   help="worker processes (default: one per core, at most one per case; "
+                   help="worker processes (default: one per core; at most one per case; "
                         "1: run in this process)")
     p.add_argument("--dask", metavar="local|tcp://HOST:PORT", default=None,
                    help="run on Dask: a local cluster on 127.0.0.1, or a running scheduler "
@@ -77,7 +77,9 @@ def execute(args: argparse.Namespace) -> int:
     _check_logs(cases, path, out, force=args.force)
     if log_dir is not None:
         make_folder(log_dir, field="--logs")
-    workers = args.workers or min(os.cpu_count() or 1, len(cases))
+    # a worker per case at most, on every backend: a LocalCluster starts all of its workers
+    # at once (~1 s of imports each and the memory of CasADi and Pinocchio)
+    workers = min(args.workers or os.cpu_count() or 1, len(cases))
     backend = _backend_name(address, workers)
     start = time.perf_counter()
     rows, interrupted = _run(cases, str(path), address, workers,
