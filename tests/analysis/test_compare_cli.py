@@ -285,3 +285,13 @@ def test_swapped_arguments_warn_in_one_line_and_still_compare(tmp_path, capsys):
     assert json.loads(swapped.out)["channels"]["p_pump"]["rmse_bar"] < 0.01
     assert main(["compare", str(run), str(run), "--offset", "0"]) == 0  # twin vs twin
     assert capsys.readouterr().err == ""
+
+
+def test_swapped_arguments_that_fail_to_compare_are_one_line_without_the_warning(
+        tmp_path, capsys):
+    """The warning came first, then the error: two lines on stderr for one user error."""
+    field = write_field_csv(tmp_path / "m.csv", T)
+    run = write_run_log(tmp_path / "run.mcap", duration=10.0)
+    assert main(["compare", str(run), str(field), "--offset", "1000"]) == 2  # no overlap
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and "warning" not in err, err

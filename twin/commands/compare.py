@@ -9,7 +9,8 @@ the figures as one JSON object (keys with units); ``--report DIR`` writes an HTM
 and one PNG per channel; ``--fail-above CH=VALUE`` (repeatable) exits 1 when the NRMSE
 (%) of channel CH exceeds VALUE (``CH.KEY=VALUE`` for another figure, e.g.
 ``p_pump.rmse_bar=3`` or ``cycle.cycle_time_s=0.5``). User errors exit 2. A twin run log
-as MEASURED with a field log as RUN (swapped arguments) gets one warning line on stderr.
+as MEASURED with a field log as RUN (swapped arguments) gets one warning line on stderr
+once compared (a user error instead is its one line alone).
 """
 
 from __future__ import annotations
@@ -66,8 +67,6 @@ def execute(args: argparse.Namespace) -> int:
         check_report_dir(Path(args.report), [Path(args.report) / INDEX])
     measured, import_lines, measured_simulated = _load_field(Path(args.measured), args.mapping)
     twin, run_notes, run_simulated = _load_run(Path(args.run), overrides, args.recover)
-    if measured_simulated and not run_simulated:
-        _warn_swapped(args.measured, args.run)
     result = compare(measured, twin, channels=channels, offset_s=offset, max_lag_s=max_lag,
                      dt_s=args.dt, labels=(args.measured, args.run))
     result.notes.extend(run_notes)
@@ -78,6 +77,8 @@ def execute(args: argparse.Namespace) -> int:
 
         report_path = write_report(result, args.report, measured_label=args.measured,
                                    twin_label=args.run, import_lines=import_lines)
+    if measured_simulated and not run_simulated:  # after the last user error: one line each
+        _warn_swapped(args.measured, args.run)
     if args.json:
         data = {"measured": args.measured, "run": args.run, **result.to_json()}
         data["gates"] = [{"channel": g.channel, "key": g.key, "limit": g.limit,
