@@ -201,7 +201,7 @@ def test_a_file_named_mcap_that_is_not_mcap_is_refused(tmp_path, capsys, monkeyp
     assert main([{"FAKE": str(fake), "GOOD": str(good)}.get(a, a) for a in command]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and f"{fake}: not an MCAP file" in err[0], err
-    assert "MCAP0" in err[0]
+    assert "starting with the MCAP magic (\\x89MCAP0 and CR LF)" in err[0]  # not b'...'
     assert fake.read_text() == GOOD
 
 

@@ -547,8 +547,8 @@ def _refuse_mcap_name_without_magic(path: Path) -> None:
     it as CSV would import whatever parses, or fail on a column, far from the cause."""
     if path.suffix.lower() == ".mcap":
         raise TwinInputError("not an MCAP file (no MCAP magic at the start)", file=path,
-                             expected=f"an MCAP file, starting with {MCAP_MAGIC!r}; a CSV "
-                                      "log named .csv")
+                             expected="an MCAP file, starting with the MCAP magic "
+                                      "(\\x89MCAP0 and CR LF); a CSV log named .csv")
 
 
 def _restore_field_log(where: str, table: _Table, metadata: dict[str, str]) -> FieldLog:
