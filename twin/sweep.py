@@ -10,7 +10,7 @@ any run starts, then runs through :meth:`twin.cosim.TwinModel.from_scenario` and
 swept values and a status: ``complete``, ``diverged: ...``, ``error: ...`` or ``interrupted``.
 
 The model is deterministic, so a case's figures do not depend on where it ran (only the wall
-time and the real-time factor do). Each worker process keeps the machine, circuits and
+time and the real-time factor do). Each worker thread keeps the machine, circuits and
 operator plans it built (:data:`_WORKER_PARTS`): a case whose circuit and operator fields
 are those of an earlier case skips most of its model build (~0.25 s of ~0.3 s for Table
 7.10, ~2.5 s of ~2.6 s for a dig cycle's tip-space plan).
@@ -22,9 +22,9 @@ import copy
 import itertools
 import logging
 import math
-import os
 import re
 import signal
+import threading
 import tomllib
 import uuid
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -58,8 +58,9 @@ class Axis:
 
 @dataclass(frozen=True)
 class Case:
-    """One run of a sweep: its swept values, its scenario document, how long it runs and
-    where its log goes (None: no log)."""
+    """One run of a sweep: its swept values, its scenario document, how long it runs,
+    where its log goes (None: no log) and whether a log already there is replaced
+    (``--force``; else a log that appeared meanwhile is kept and the case is an error)."""
 
     index: int
     values: dict[str, Any]
@@ -67,6 +68,7 @@ class Case:
     doc: dict[str, Any]
     duration_s: float
     log: Path | None = None
+    replace_log: bool = False
 
     def label(self) -> str:
         """``engine.speed_rpm=1500, soil.type=clay``: the case as the user's --set named it."""
@@ -208,12 +210,12 @@ def _set(doc: dict, key: str, value: Any, where: str) -> None:
 
 def prepare_cases(scenario_file: Path, doc: Mapping[str, Any], axes: Sequence[Axis], *,
                   paired: bool, duration: Callable[[Any], float],
-                  log_dir: Path | None = None) -> list[Case]:
+                  log_dir: Path | None = None, replace_logs: bool = False) -> list[Case]:
     """The sweep's cases, each validated as ``twin run`` validates a scenario.
 
     ``duration(scenario) -> s``: how long a case runs (the CLI's --duration-s check). An
     invalid case is a :class:`TwinInputError` naming the scenario, the --set values of the
-    case that caused it and the field."""
+    case that caused it and the field. ``replace_logs`` (``--force``): see :class:`Case`."""
     from twin.cosim import check_scenario  # noqa: PLC0415 (pinocchio, casadi)
     from twin.scenario import parse_scenario  # noqa: PLC0415
 
@@ -229,12 +231,29 @@ def prepare_cases(scenario_file: Path, doc: Mapping[str, Any], axes: Sequence[Ax
             # the memo: equal machine, operator, soil fields are checked once, and a serial
             # sweep (this process) then runs with the machine and plans made here
             check_scenario(sc, file, parts=_worker_parts())
-            seconds = duration(sc)
         except TwinInputError as exc:
             raise _blamed(exc, file, texts) from None
+        seconds = _case_duration(duration, sc, file, texts)
         log = None if log_dir is None else log_dir / log_name(index, width, texts)
-        cases.append(Case(index, values, texts, case_doc, seconds, log))
+        cases.append(Case(index, values, texts, case_doc, seconds, log, replace_logs))
     return cases
+
+
+#: the scenario fields the CLI's --duration-s check reads (the scenario's duration, and its
+#: macro step as the shortest run)
+DURATION_FIELDS = ("run.duration_s", "run.macro_step_ms")
+
+
+def _case_duration(duration: Callable[[Any], float], sc: Any, file: str,
+                   texts: Mapping[str, str]) -> float:
+    """``duration(sc)``; its error is the case's --set values' only when one of them is a
+    field it reads (else it is the option's, reported as ``twin run`` reports it)."""
+    try:
+        return duration(sc)
+    except TwinInputError as exc:
+        if any(_caused_by(field, texts) for field in DURATION_FIELDS):
+            raise _blamed(exc, file, texts) from None
+        raise
 
 
 def scenario_with(scenario_file: Path, sets: Sequence[str]) -> tuple[Any, dict[str, str]]:
@@ -304,18 +323,21 @@ def log_name(index: int, width: int, texts: Mapping[str, str]) -> str:
 # ============================================================================================
 # one case (in a worker process, a Dask worker, or in this process)
 
-#: a process's memo of machines, circuits, operator plans and checks made (see
-#: TwinModel.from_scenario and check_scenario)
-_WORKER_PARTS: dict = {}
+#: each thread's memo of machines, circuits, operator plans and checks made (see
+#: TwinModel.from_scenario and check_scenario), in ``.parts``. Per thread, not per process:
+#: a Machine holds Pinocchio work areas that a step writes and reads back, so two cases
+#: running in threads of one Dask worker (nthreads > 1) must not share it
+_WORKER_PARTS = threading.local()
 #: entries kept at most (then it starts anew): a circuit holds its CasADi functions (MBs)
 _MAX_WORKER_PARTS = 64
 
 
 def _worker_parts() -> dict:
-    """This process's memo, emptied first when it holds more than its bound."""
-    if len(_WORKER_PARTS) > _MAX_WORKER_PARTS:
-        _WORKER_PARTS.clear()
-    return _WORKER_PARTS
+    """This thread's memo, emptied first when it holds more than its bound."""
+    parts = getattr(_WORKER_PARTS, "parts", None)
+    if parts is None or len(parts) > _MAX_WORKER_PARTS:
+        parts = _WORKER_PARTS.parts = {}
+    return parts
 
 
 def run_case(case: Case, scenario_file: str) -> dict[str, Any]:
@@ -339,7 +361,7 @@ def run_case(case: Case, scenario_file: str) -> dict[str, Any]:
         row["status"] = f"{ERROR}: {_problem(exc)}"
     finally:
         if recorder is not None:
-            _put_log(recorder, case.log, row)
+            _put_log(recorder, case, row)
     return row
 
 
@@ -375,16 +397,23 @@ def _toml(value: Any) -> str:
     return json.dumps(value) if isinstance(value, str) else repr(value)
 
 
-def _put_log(recorder: Any, log: Path, row: dict[str, Any]) -> None:
+def _put_log(recorder: Any, case: Case, row: dict[str, Any]) -> None:
     """Close the log with the case's status and give it its name (``row["log"]``); a log
-    that cannot be written makes the case an error."""
-    from twin.outputs import part_path  # noqa: PLC0415
+    that cannot be written, or one that appeared at its name meanwhile (without --force:
+    kept, the case's log beside it), makes the case an error."""
+    from twin.outputs import OutputAppeared, part_path, put_in_place  # noqa: PLC0415
 
+    log = case.log
     with _interruptible(_ignored_while_closing):
         try:
             recorder.close(row.get("status", INTERRUPTED))
-            os.replace(part_path(log), log)
+            put_in_place(part_path(log), log, replace=case.replace_log)
             row["log"] = str(log)
+        except OutputAppeared as exc:
+            row["status"] = f"{ERROR}: log {exc.one_line()}"
+            row["log"] = str(exc.kept)
+        except TwinInputError as exc:
+            row["status"] = f"{ERROR}: log {exc.one_line()}"
         except OSError as exc:
             row["status"] = f"{ERROR}: log {log}: {exc.strerror or exc}"
 

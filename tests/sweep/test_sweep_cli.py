@@ -156,12 +156,17 @@ def test_a_bad_case_is_one_line_naming_the_scenario_the_set_and_the_field(
     (["--set", "engine.speed_rpm=1000", "--dask", "tcp://h:1", "--workers", "2"],
      "--workers: a running Dask cluster has its own workers"),
     (["--set", "engine.speed_rpm=1000", "--logs", "{out}/logs"], "{out}/logs: --logs: is where"),
+    (["--set", "engine.speed_rpm=1500", "--duration-s", "0"],  # not the engine speed's fault
+     "--duration-s: duration 0 s (expected 0.001 (one macro step) to 3600 s)"),
+    (["--set", "engine.speed_rpm=1000", "--logs", "{dir}/x/../sweep.csv"],
+     "{dir}/x/../sweep.csv: --logs: is where"),
 ])
 def test_bad_options_are_one_line(tmp_path, capsys, args, says):
     out = tmp_path / "sweep.csv"
-    assert _sweep(*[a.format(out=out) for a in args], "-o", str(out)) == 2
+    assert _sweep(*[a.format(out=out, dir=tmp_path) for a in args], "-o", str(out)) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and err.startswith(f"twin sweep: {says.format(out=out)}")
+    assert len(err.splitlines()) == 1
+    assert err.startswith(f"twin sweep: {says.format(out=out, dir=tmp_path)}")
     assert not out.exists()
 
 
@@ -256,17 +261,113 @@ def test_a_running_dask_scheduler_is_used_by_its_address(tmp_path, capsys):
     assert [r["status"] for r in _rows(out)] == ["complete", "complete"]
 
 
-def test_a_stopped_workers_partial_log_is_removed_whatever_its_pid(tmp_path):
+def test_a_stopped_workers_partial_log_is_removed_but_a_live_processs_is_kept(tmp_path):
     """A pool worker writes LOG.<its pid>.part; the parent, with another pid, still finds it
-    after Ctrl-C, and leaves anything else of that name alone."""
+    after Ctrl-C (the worker has ended by then). A live process's .part is another
+    command's writing into the same folder (a second sweep), and anything else of that name
+    is the user's: both stay."""
+    import os
+    import subprocess
+    import sys
+
     from twin.commands.sweep import _remove_partial_log
 
+    ended = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                           capture_output=True, text=True, check=True)
     log = tmp_path / "case-1.mcap"
-    worker_part = tmp_path / "case-1.mcap.4242.part"
+    worker_part = tmp_path / f"case-1.mcap.{int(ended.stdout)}.part"
     worker_part.write_bytes(b"partial")
+    own_part = tmp_path / f"case-1.mcap.{os.getpid()}.part"  # a serial sweep's stopped case
+    own_part.write_bytes(b"partial")
+    live_part = tmp_path / f"case-1.mcap.{os.getppid()}.part"
+    live_part.write_bytes(b"another sweep's, being written")
     other = tmp_path / "case-1.mcap.notes.part"
     other.write_text("user's")
     folder = tmp_path / "case-1.mcap.77.part"
     folder.mkdir()
     _remove_partial_log(log)
-    assert not worker_part.exists() and other.exists() and folder.is_dir()
+    assert not worker_part.exists() and not own_part.exists()
+    assert live_part.exists() and other.exists() and folder.is_dir()
+
+
+def test_each_thread_has_its_own_memo():
+    """A Machine holds Pinocchio work areas: cases in threads of one Dask worker
+    (nthreads > 1) must not share it. One thread keeps its memo between cases."""
+    import threading
+
+    here = twin.sweep._worker_parts()
+    here["mark"] = "this thread's"
+    assert twin.sweep._worker_parts() is here
+    there = []
+    thread = threading.Thread(target=lambda: there.append(twin.sweep._worker_parts()))
+    thread.start()
+    thread.join()
+    assert there[0] is not here and "mark" not in there[0]
+    del here["mark"]
+
+
+def test_a_named_file_edited_between_two_cases_is_read_anew(tmp_path):
+    """A long-lived worker's memo is keyed on the files' (mtime, size), not their paths."""
+    import shutil
+
+    from twin.cosim import check_scenario
+    from twin.errors import TwinInputError
+    from twin.resources import data_path
+    from twin.scenario import parse_scenario, scenario_document
+
+    valve, machine = tmp_path / "valve.toml", tmp_path / "machine.toml"
+    shutil.copy(data_path("dpx100.toml"), valve)
+    shutil.copy(bundled_path("urdf", "es850zt.machine.toml"), machine)
+    doc = scenario_document(TABLE)
+    doc["circuit"] = {**doc.get("circuit", {}), "valve": str(valve)}
+    doc["machine"] = {**doc.get("machine", {}), "machine": str(machine)}
+    sc, memo = parse_scenario(doc, str(TABLE)), {}
+    check_scenario(sc, str(TABLE), parts=memo)
+    for edited, field in ((valve, "circuit.valve"), (machine, "machine.machine")):
+        good = edited.read_text()
+        edited.write_text(good + "\nnot toml at all\n")
+        with pytest.raises(TwinInputError, match=field.replace(".", r"\.")):
+            check_scenario(sc, str(TABLE), parts=memo)
+        edited.write_text(good)
+
+
+@pytest.mark.parametrize("force", [False, True])
+def test_a_case_log_that_appeared_meanwhile_is_replaced_only_with_force(tmp_path, force):
+    from twin.scenario import scenario_document
+    from twin.sweep import parse_axis, prepare_cases, run_case
+
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    (case,) = prepare_cases(TABLE, scenario_document(TABLE),
+                            [parse_axis("engine.speed_rpm=1000")], paired=False,
+                            duration=lambda sc: 0.01, log_dir=logs, replace_logs=force)
+    case.log.write_bytes(b"another sweep's log")  # after the checks, before the case ends
+    row = run_case(case, str(TABLE))
+    kept = logs / f"{case.log.stem}.new.mcap"
+    if force:
+        assert row["status"] == "complete" and row["log"] == str(case.log)
+        assert case.log.read_bytes() != b"another sweep's log" and not kept.exists()
+    else:
+        assert row["status"].startswith(f"error: log {case.log}: a file appeared here")
+        assert str(kept) in row["status"] and row["log"] == str(kept)
+        assert case.log.read_bytes() == b"another sweep's log" and kept.stat().st_size > 100
+    assert not list(logs.glob("*.part"))
+
+
+@pytest.mark.parametrize("backend,runner,told", [
+    (["--dask", "local"], "run_dask", "(dask local cluster (2 workers)"),
+    ([], "run_process_pool", "(2 processes"),
+])
+def test_there_are_never_more_workers_than_cases(tmp_path, capsys, monkeypatch, backend,
+                                                 runner, told):
+    asked = []
+
+    def in_this_process(cases, scenario, on_result, *, workers, **_):
+        asked.append(workers)  # how many workers the backend would start
+        twin.sweep.run_serial(cases, scenario, on_result)
+
+    monkeypatch.setattr(twin.sweep, runner, in_this_process)
+    out = tmp_path / "sweep.csv"
+    assert _sweep("--set", "engine.speed_rpm=1000,1500", "-o", str(out), *backend,
+                  "--workers", "4") == 0
+    assert asked == [2] and told in capsys.readouterr().out

@@ -44,7 +44,7 @@ def configure(p: argparse.ArgumentParser) -> None:
                    help="pair the --set lists element-wise instead of the full grid")
     p.add_argument("-o", "--output", required=True, help="the table of the cases (CSV)")
     p.add_argument("--workers", type=int, default=None,
-                   help="worker processes (default: one per core, at most one per case; "
+                   help="worker processes (default: one per core; at most one per case; "
                         "1: run in this process)")
     p.add_argument("--dask", metavar="local|tcp://HOST:PORT", default=None,
                    help="run on Dask: a local cluster on 127.0.0.1, or a running scheduler "
@@ -71,13 +71,15 @@ def execute(args: argparse.Namespace) -> int:
     check_output(out, field="-o", force=args.force, suffix=".csv", inputs={"scenario": path})
     log_dir = _checked_log_dir(Path(args.logs), out) if args.logs else None
     cases = sweep.prepare_cases(
-        path, doc, axes, paired=args.zip, log_dir=log_dir,
+        path, doc, axes, paired=args.zip, log_dir=log_dir, replace_logs=args.force,
         duration=lambda sc: _checked_duration(args.duration_s, sc.run.duration_s,
                                               sc.run.macro_step_ms))
     _check_logs(cases, path, out, force=args.force)
     if log_dir is not None:
         make_folder(log_dir, field="--logs")
-    workers = args.workers or min(os.cpu_count() or 1, len(cases))
+    # a worker per case at most, on every backend: a LocalCluster starts all of its workers
+    # at once (~1 s of imports each and the memory of CasADi and Pinocchio)
+    workers = min(args.workers or os.cpu_count() or 1, len(cases))
     backend = _backend_name(address, workers)
     start = time.perf_counter()
     rows, interrupted = _run(cases, str(path), address, workers,
@@ -99,8 +101,10 @@ def _check_workers(workers: int | None, address: str | None) -> None:
 
 def _checked_log_dir(folder: Path, table: Path) -> Path:
     """The --logs folder: an existing folder, or one that can be made (made after the checks),
-    not at the table's path (making it would take the table's place)."""
-    if table.absolute() in (folder.absolute(), *folder.absolute().parents):
+    not at the table's path (making it would take the table's place). Resolved: ``x/../a.csv``
+    and a link to the table's path are the table's path too."""
+    where = folder.resolve(strict=False)
+    if table.resolve(strict=False) in (where, *where.parents):
         raise TwinInputError("is where the sweep table goes", file=folder, field="--logs",
                              expected="a folder apart from -o")
     check_folder(folder, field="--logs", expected="a folder for the logs")
@@ -159,13 +163,32 @@ def _remove_partial_log(log: Path | None) -> None:
     """The unfinished log a stopped worker left (never a folder the user made there).
 
     The temporary name carries the writer's process id (:func:`twin.outputs.part_path`),
-    which is the worker's, not this process's: any ``LOG.<pid>.part`` of the case goes."""
+    which is the worker's, not this process's. The stopped workers have ended by now, so a
+    ``LOG.<pid>.part`` of a live process is another command's (a second sweep or a ``twin
+    run`` writing into the same folder) and stays."""
     if log is None:
         return
     for part in log.parent.glob(f"{glob.escape(log.name)}.*{PART_SUFFIX}"):
         pid = part.name[len(log.name) + 1:-len(PART_SUFFIX)]
-        if pid.isdigit() and part.is_file() and not part.is_symlink():
+        if pid.isdigit() and _writer_gone(int(pid)) and part.is_file() \
+                and not part.is_symlink():
             part.unlink(missing_ok=True)
+
+
+def _writer_gone(pid: int) -> bool:
+    """Whether the process that wrote a ``.part`` has no more use for it: this process (its
+    cases are stopped) or one that has ended."""
+    if pid == os.getpid():
+        return True
+    if pid <= 0:  # os.kill(0, ...) would ask about this process group
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except OSError:  # alive, another user's
+        return False
+    return False
 
 
 def _columns(cases: list[Case], rows: list[dict[str, Any]]) -> list[str]:
