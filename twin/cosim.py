@@ -131,7 +131,10 @@ class TwinModel:
         self.functions = tuple(machine.cylinder_names)
         self.integrator = FixedStepIntegrator(circuit, dt=settings.dt,
                                               substeps=settings.hyd_substeps)
-        self._out = FastCall(maybe_compile(circuit.out_function))
+        # compiled with the circuit's own functions, or not at all (TWIN_NO_CODEGEN, a
+        # sweep's short cases): a C compilation is ~25 s the first time
+        self._out = FastCall(maybe_compile(circuit.out_function) if circuit.compiled
+                             else circuit.out_function)
         names = circuit.output_names
         self.out_index = {n: i for i, n in enumerate(names)}
         self.force_idx = np.array([self.out_index[f"{c}.force"] for c in self.functions])
@@ -160,7 +163,8 @@ class TwinModel:
     # ---------------------------------------------------------------- building
     @classmethod
     def from_scenario(cls, sc: Scenario, scenario_file: str | None = None,
-                      base_dir: Path | None = None, *, parts: dict | None = None) -> TwinModel:
+                      base_dir: Path | None = None, *, parts: dict | None = None,
+                      compile: bool | None = None) -> TwinModel:
         """The model of a scenario (every machine-dependent check on the way: files, joint
         limits, reach, strokes, soil type).
 
@@ -170,11 +174,16 @@ class TwinModel:
         for one thread (a Machine's Pinocchio work areas are written by every step). The
         circuit is ~80 % of a valve-table build (~0.3 s CPU, ~20 s more on a first C
         compilation), the tip-space plan of a dig cycle ~2.5 s (an inverse kinematics
-        solve every 50 ms of the trajectory)."""
+        solve every 50 ms of the trajectory).
+
+        ``compile``: generate and compile the circuit's functions to C (None: when a
+        compiler exists and ``TWIN_NO_CODEGEN`` is not 1). A first compilation of a circuit
+        costs ~25 s, later ones load from the disk cache; CasADi's virtual machine runs a
+        step ~1.6x slower but gives the same figures to round-off."""
         base = _base_dir(scenario_file, base_dir)
         machine = _scenario_machine(sc, scenario_file, base, parts)
-        circuit = _memo(parts, ("circuit", _machine_key(sc, base), _circuit_key(sc, base)),
-                        lambda: _scenario_circuit(machine, sc, scenario_file, base))
+        circuit = _memo(parts, ("circuit", compile, *circuit_key(sc, scenario_file, base)),
+                        lambda: _scenario_circuit(machine, sc, scenario_file, base, compile))
         settings = CosimSettings(dt=sc.run.macro_step_ms * 1e-3, duration=sc.run.duration_s,
                                  log_rate_hz=sc.run.log_rate_hz,
                                  max_pressure=sc.run.divergence_pressure_bar * 1e5)
@@ -281,10 +290,18 @@ def _circuit_files(sc: Scenario, base: Path) -> dict[str, Path | None]:
             "circuit.valve": _path_or_none(sc.circuit.valve, base)}
 
 
+def circuit_key(sc: Scenario, scenario_file: str | None = None,
+                base_dir: Path | None = None) -> tuple:
+    """What a scenario's circuit is made of (machine and circuit files with their mtime and
+    size, displacement, LS drain): scenarios with equal keys have the same circuit."""
+    base = _base_dir(scenario_file, base_dir)
+    return _machine_key(sc, base), _circuit_key(sc, base)
+
+
 def _scenario_circuit(machine: Machine, sc: Scenario, scenario_file: str | None,
-                      base: Path) -> Circuit:
+                      base: Path, compile: bool | None = None) -> Circuit:
     with _named_by(scenario_file, _circuit_files(sc, base)):
-        return machine_circuit(machine, sc, base)
+        return machine_circuit(machine, sc, base, compile=compile)
 
 
 def _circuit_parameters(sc: Scenario, scenario_file: str | None, base: Path) -> None:
@@ -333,8 +350,9 @@ def _named_by(scenario_file: str | None, fields: Mapping[str, Path | None]) -> I
 
 
 def machine_circuit(machine: Machine, sc: Scenario | None = None,
-                    base: Path | None = None) -> Circuit:
-    """The ES 850 ZT circuit: MVP 60 + one DPX 100 section per cylinder (A = head side)."""
+                    base: Path | None = None, *, compile: bool | None = None) -> Circuit:
+    """The ES 850 ZT circuit: MVP 60 + one DPX 100 section per cylinder (A = head side);
+    ``compile`` as :class:`twin.hydraulics.circuit.Circuit`."""
     cyls = {}
     for name in machine.cylinder_names:
         geom = geometry_from_machine(machine.cylinder_params[name])
@@ -354,7 +372,7 @@ def machine_circuit(machine: Machine, sc: Scenario | None = None,
         d_max = sc.circuit.pump_displacement_cm3_r * 1e-6 / (2 * math.pi)
         pump = pump.replace(pump__displacement=d_max)
     supply = PumpSupply(pump) if pump is not None else None
-    return Circuit(spec, cylinders=cyls, valve=valve, supply=supply)
+    return Circuit(spec, cylinders=cyls, valve=valve, supply=supply, compile=compile)
 
 
 def initial_pose(machine: Machine, sc: Scenario, file: str | None,

@@ -19,6 +19,7 @@ are those of an earlier case skips most of its model build (~0.25 s of ~0.3 s fo
 from __future__ import annotations
 
 import copy
+import dataclasses
 import itertools
 import logging
 import math
@@ -69,6 +70,8 @@ class Case:
     duration_s: float
     log: Path | None = None
     replace_log: bool = False
+    #: compile the case's circuit to C (None: the default of twin run); see compile_plan
+    compile: bool | None = None
 
     def label(self) -> str:
         """``engine.speed_rpm=1500, soil.type=clay``: the case as the user's --set named it."""
@@ -210,20 +213,22 @@ def _set(doc: dict, key: str, value: Any, where: str) -> None:
 
 def prepare_cases(scenario_file: Path, doc: Mapping[str, Any], axes: Sequence[Axis], *,
                   paired: bool, duration: Callable[[Any], float],
-                  log_dir: Path | None = None, replace_logs: bool = False) -> list[Case]:
+                  log_dir: Path | None = None, replace_logs: bool = False,
+                  compile: str = "auto") -> list[Case]:
     """The sweep's cases, each validated as ``twin run`` validates a scenario.
 
     ``duration(scenario) -> s``: how long a case runs (the CLI's --duration-s check). An
     invalid case is a :class:`TwinInputError` naming the scenario, the --set values of the
-    case that caused it and the field. ``replace_logs`` (``--force``): see :class:`Case`."""
-    from twin.cosim import check_scenario  # noqa: PLC0415 (pinocchio, casadi)
+    case that caused it and the field. ``replace_logs`` (``--force``): see :class:`Case`.
+    ``compile``: ``auto`` (:func:`compile_plan`), ``always`` or ``never``."""
+    from twin.cosim import check_scenario, circuit_key  # noqa: PLC0415 (pinocchio, casadi)
     from twin.scenario import parse_scenario  # noqa: PLC0415
 
     file = str(scenario_file)
     _check_base(doc, file, [a.key for a in axes])
     grid = expand(axes, paired=paired)
     width = len(str(max(len(grid) - 1, 0)))
-    cases = []
+    cases, keys = [], []
     for index, (values, texts) in enumerate(grid):
         try:
             case_doc = with_values(doc, values)
@@ -236,7 +241,32 @@ def prepare_cases(scenario_file: Path, doc: Mapping[str, Any], axes: Sequence[Ax
         seconds = _case_duration(duration, sc, file, texts)
         log = None if log_dir is None else log_dir / log_name(index, width, texts)
         cases.append(Case(index, values, texts, case_doc, seconds, log, replace_logs))
-    return cases
+        keys.append(circuit_key(sc, file))
+    flags = compile_plan(keys, [c.duration_s for c in cases], compile)
+    return [dataclasses.replace(c, compile=f) for c, f in zip(cases, flags, strict=True)]
+
+
+#: simulated seconds a circuit must run in a sweep before compiling it to C pays: a first
+#: compilation costs ~25 s, and saves ~0.2 s per simulated second (Table 7.10 at 1000 r/min:
+#: 3.3x real time compiled, 2.0x on CasADi's virtual machine; measured, wall time)
+COMPILE_FROM_SIMULATED_S = 120.0
+
+
+def compile_plan(circuit_keys: Sequence[tuple], durations_s: Sequence[float],
+                 mode: str = "auto") -> list[bool | None]:
+    """Per case, whether its circuit is compiled to C: ``always`` (twin run's default),
+    ``never``, or ``auto``: a circuit is compiled when the cases that share it simulate at
+    least COMPILE_FROM_SIMULATED_S in all. The rule reads the sweep only (not the disk
+    cache), so the same sweep always runs the same way; compiled and virtual-machine runs
+    agree to round-off."""
+    if mode == "always":
+        return [None] * len(circuit_keys)
+    if mode == "never":
+        return [False] * len(circuit_keys)
+    total: dict[tuple, float] = {}
+    for key, seconds in zip(circuit_keys, durations_s, strict=True):
+        total[key] = total.get(key, 0.0) + seconds
+    return [None if total[k] >= COMPILE_FROM_SIMULATED_S else False for k in circuit_keys]
 
 
 #: the scenario fields the CLI's --duration-s check reads (the scenario's duration, and its
@@ -351,7 +381,8 @@ def run_case(case: Case, scenario_file: str) -> dict[str, Any]:
     try:
         sc = parse_scenario(case.doc, scenario_file)
         with _interruptible(_held_while_building):
-            model = TwinModel.from_scenario(sc, scenario_file, parts=_worker_parts())
+            model = TwinModel.from_scenario(sc, scenario_file, parts=_worker_parts(),
+                                            compile=case.compile)
         recorder = _recorder(case, model)
         _, summary = simulate(model, on_sample=recorder, duration=case.duration_s)
         row |= {k: _plain(v) for k, v in summary.to_json().items()}

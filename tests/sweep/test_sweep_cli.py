@@ -371,3 +371,36 @@ def test_there_are_never_more_workers_than_cases(tmp_path, capsys, monkeypatch, 
     assert _sweep("--set", "engine.speed_rpm=1000,1500", "-o", str(out), *backend,
                   "--workers", "4") == 0
     assert asked == [2] and told in capsys.readouterr().out
+
+
+def test_the_compile_plan_compiles_a_circuit_only_for_enough_simulated_time():
+    """A first C compilation of a circuit costs ~25 s and saves ~0.2 s per simulated
+    second: under --compile auto, the circuit shared by cases simulating 120 s in all is
+    compiled, one used for less runs on CasADi's virtual machine (measured: two new LS drains
+    on Table 7.10, 13 s each, 16.2 s of wall time against 49.1 s compiled, the same figures)."""
+    from twin.sweep import COMPILE_FROM_SIMULATED_S, compile_plan
+
+    keys = ["a", "a", "b", "c"]
+    long = COMPILE_FROM_SIMULATED_S / 2
+    assert compile_plan(keys, [long, long, long, 1.0]) == [None, None, False, False]
+    assert compile_plan(keys, [1.0] * 4, "always") == [None] * 4
+    assert compile_plan(keys, [1e6] * 4, "never") == [False] * 4
+
+
+def test_a_case_that_does_not_compile_never_calls_the_compiler(tmp_path, monkeypatch):
+    """--compile never (or auto for a short case): the new circuit runs on the virtual
+    machine, and its figures are a complete case's."""
+    import twin.cosim
+    import twin.hydraulics.circuit
+
+    def no_compiler(fun):
+        raise AssertionError(f"compiled {fun.name()}")
+
+    monkeypatch.setattr(twin.hydraulics.circuit, "maybe_compile", no_compiler)
+    monkeypatch.setattr(twin.cosim, "maybe_compile", no_compiler)
+    out = tmp_path / "s.csv"
+    assert _sweep("--set", "circuit.ls_bleed_mm=0.44", "-o", str(out), "--workers", "1",
+                  "--duration-s", "0.02") == 0  # auto: 0.02 s is far below 120 s
+    assert _rows(out)[0]["status"] == "complete"
+    assert _sweep("--set", "circuit.ls_bleed_mm=0.44", "-o", str(out), "--workers", "1",
+                  "--duration-s", "0.02", "--compile", "never", "--force") == 0

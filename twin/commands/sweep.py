@@ -52,6 +52,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--logs", metavar="DIR", default=None, help="write each case's MCAP log here")
     p.add_argument("--duration-s", type=float, default=None,
                    help="stop every case after this simulated time (default: the scenario's)")
+    p.add_argument("--compile", choices=("auto", "always", "never"), default="auto",
+                   help="compile each circuit to C: auto (when its cases simulate at least "
+                        "120 s in all; a first compilation costs ~25 s), always, never")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("--force", action="store_true", help="replace an existing table and logs")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -72,6 +75,7 @@ def execute(args: argparse.Namespace) -> int:
     log_dir = _checked_log_dir(Path(args.logs), out) if args.logs else None
     cases = sweep.prepare_cases(
         path, doc, axes, paired=args.zip, log_dir=log_dir, replace_logs=args.force,
+        compile=args.compile,
         duration=lambda sc: _checked_duration(args.duration_s, sc.run.duration_s,
                                               sc.run.macro_step_ms))
     _check_logs(cases, path, out, force=args.force)
