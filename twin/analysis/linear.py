@@ -251,7 +251,9 @@ class CoupledRates:
         self.independent = _independent(m)
         self.u0 = np.array(state.u, dtype=float)
         self.u0[model.u_shaft] = state.omega.omega_rad_s
-        self.tip = None if state.tip_force_world is None else _frozen_tip_force(state)
+        #: the world tip force (soil and payload, N) the run's last step applied, held
+        self.tip = None if state.tip_force_world is None else np.array(
+            state.tip_force_world, dtype=float)
         self.swing_iq = m.q_index(m.swing_joint)
         self.names = model_names(model)[0]
         ind = self.independent
@@ -279,8 +281,7 @@ class CoupledRates:
 
     def forces(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Cylinder forces (N) from the circuit."""
-        out = np.asarray(self.model._out(x, u)[0], dtype=float)
-        return out[self.model.force_idx].copy()
+        return self.model.outputs(x, u)[self.model.force_idx]
 
     def accel(self, q: np.ndarray, v: np.ndarray, forces: np.ndarray) -> np.ndarray:
         """Independent joints' accelerations (rad/s^2) from the constrained dynamics."""
@@ -299,20 +300,20 @@ class CoupledRates:
         fx, fy, fz = self.tip
         return np.array([c * fx - s * fy, s * fx + c * fy, fz])
 
-    def outputs(self, w: np.ndarray) -> np.ndarray:
-        """The circuit's outputs at w (inputs frozen but for the cylinders' lengths and
-        speeds)."""
-        q, v = self.mech_point(w)
-        x = w[2 * self.n_mech:]
-        return np.asarray(self.model._out(x, self.inputs(q, v))[0], dtype=float).copy()
-
-    def __call__(self, w: np.ndarray) -> np.ndarray:
+    def evaluate(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(dw/dt, y)`` at w: the rates and the circuit's outputs (inputs frozen but for
+        the cylinders' lengths and speeds), from one loop closure and one output call."""
         n = self.n_mech
         x = w[2 * n:]
         q, v = self.mech_point(w)
         u = self.inputs(q, v)
+        y = self.model.outputs(x, u)
         xdot = np.asarray(self.model.circuit.f(x, u), dtype=float)
-        return np.concatenate([w[n:2 * n], self.accel(q, v, self.forces(x, u)), xdot])
+        return np.concatenate([w[n:2 * n], self.accel(q, v, y[self.model.force_idx]),
+                               xdot]), y
+
+    def __call__(self, w: np.ndarray) -> np.ndarray:
+        return self.evaluate(w)[0]
 
 
 def linearise(model: Any, state: Any) -> LinearModel:
@@ -331,8 +332,9 @@ def linearise(model: Any, state: Any) -> LinearModel:
         h = THETA_STEP_RAD if j < n_th else RATE_STEP_RAD_S
         e = np.zeros_like(w0)
         e[j] = h
-        mech_cols.append((rates(w0 + e) - rates(w0 - e)) / (2 * h))
-        out_cols.append((rates.outputs(w0 + e) - rates.outputs(w0 - e)) / (2 * h))
+        (up, y_up), (down, y_down) = rates.evaluate(w0 + e), rates.evaluate(w0 - e)
+        mech_cols.append((up - down) / (2 * h))
+        out_cols.append((y_up - y_down) / (2 * h))
     # d accel / dF: exact from one difference per force (accel is linear in F)
     f0 = rates.forces(x0, u_op)
     a_base = rates.accel(q0, v0, f0)
@@ -352,7 +354,3 @@ def linearise(model: Any, state: Any) -> LinearModel:
                        tuple(model.circuit.input_names[i] for i in free), c, d_h[:, free],
                        tuple(model.circuit.output_names))
 
-
-def _frozen_tip_force(state: Any) -> np.ndarray:
-    """The world tip force (soil and payload, N) the run's last step applied."""
-    return np.array(state.tip_force_world, dtype=float)
