@@ -35,6 +35,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from twin.commands.interrupts import held_while_building, ignored_while_closing
 from twin.errors import SimulationDiverged, TwinInputError
 
 #: most cases a sweep may have: 10 000 cases of a 13 s duty cycle are ~12 CPU hours here;
@@ -144,11 +145,7 @@ def _scalar(text: str, where: str) -> Any:
 def expand(axes: Sequence[Axis], *, paired: bool = False) -> list[tuple[dict, dict]]:
     """The cases' (values, texts) by key: the cartesian product of the axes (the last
     varies fastest), or with ``paired`` the axes element-wise (equal lengths)."""
-    keys = [a.key for a in axes]
-    dup = next((k for i, k in enumerate(keys) if k in keys[:i]), None)
-    if dup is not None:
-        raise TwinInputError("the same field is swept twice", field=f"--set {dup}",
-                             expected="each field in one --set, its values comma-separated")
+    _refuse_a_field_twice(axes, "swept", "each field in one --set, its values comma-separated")
     if paired:
         lengths = {len(a.values) for a in axes}
         if len(lengths) > 1:
@@ -165,6 +162,14 @@ def expand(axes: Sequence[Axis], *, paired: bool = False) -> list[tuple[dict, di
                              expected=f"at most {MAX_CASES} cases (split the sweep)")
     return [({a.key: a.values[i] for a, i in zip(axes, combo, strict=True)},
              {a.key: a.texts[i] for a, i in zip(axes, combo, strict=True)}) for combo in combos]
+
+
+def _refuse_a_field_twice(axes: Sequence[Axis], verb: str, expected: str) -> None:
+    keys = [a.key for a in axes]
+    dup = next((k for i, k in enumerate(keys) if k in keys[:i]), None)
+    if dup is not None:
+        raise TwinInputError(f"the same field is {verb} twice", field=f"--set {dup}",
+                             expected=expected)
 
 
 def with_values(doc: Mapping[str, Any], values: Mapping[str, Any], *,
@@ -297,11 +302,7 @@ def scenario_with(scenario_file: Path, sets: Sequence[str]) -> tuple[Any, dict[s
         if len(a.values) != 1:
             raise TwinInputError("one value per --set here", field=f"--set {a.key}",
                                  expected="KEY=VALUE (several values: twin sweep)")
-    keys = [a.key for a in axes]
-    dup = next((k for i, k in enumerate(keys) if k in keys[:i]), None)
-    if dup is not None:
-        raise TwinInputError("the same field is set twice", field=f"--set {dup}",
-                             expected="each field in one --set")
+    _refuse_a_field_twice(axes, "set", "each field in one --set")
     file = str(scenario_file)
     doc = scenario_document(scenario_file)
     ((values, texts),) = expand(axes)
@@ -380,7 +381,7 @@ def run_case(case: Case, scenario_file: str) -> dict[str, Any]:
     recorder = None
     try:
         sc = parse_scenario(case.doc, scenario_file)
-        with _interruptible(_held_while_building):
+        with _interruptible(held_while_building):
             model = TwinModel.from_scenario(sc, scenario_file, parts=_worker_parts(),
                                             compile=case.compile)
         recorder = _recorder(case, model)
@@ -435,7 +436,7 @@ def _put_log(recorder: Any, case: Case, row: dict[str, Any]) -> None:
     from twin.outputs import OutputAppeared, part_path, put_in_place  # noqa: PLC0415
 
     log = case.log
-    with _interruptible(_ignored_while_closing):
+    with _interruptible(ignored_while_closing):
         try:
             recorder.close(row.get("status", INTERRUPTED))
             put_in_place(part_path(log), log, replace=case.replace_log)
@@ -447,16 +448,6 @@ def _put_log(recorder: Any, case: Case, row: dict[str, Any]) -> None:
             row["status"] = f"{ERROR}: log {exc.one_line()}"
         except OSError as exc:
             row["status"] = f"{ERROR}: log {log}: {exc.strerror or exc}"
-
-
-def _held_while_building() -> AbstractContextManager:
-    from twin.commands.interrupts import held_while_building  # noqa: PLC0415
-    return held_while_building()
-
-
-def _ignored_while_closing() -> AbstractContextManager:
-    from twin.commands.interrupts import ignored_while_closing  # noqa: PLC0415
-    return ignored_while_closing()
 
 
 def _interruptible(guard: Callable[[], AbstractContextManager]) -> AbstractContextManager:
