@@ -30,6 +30,7 @@ from __future__ import annotations
 import bisect
 import copy
 import dataclasses
+import json
 import math
 import time
 import warnings
@@ -62,7 +63,7 @@ from twin.hydraulics.valve import load_dpx100
 from twin.mechanics.machine import Machine, MechState
 from twin.motion.operator import FlowGain, TrackingOperator, ValveTableOperator
 from twin.motion.trajectory import QuinticTrajectory
-from twin.scenario import FUNCTIONS, Scenario
+from twin.scenario import FUNCTIONS, ParameterOverrides, Scenario, parameter_overrides
 
 DEG = math.pi / 180.0
 RPM = math.pi / 30.0
@@ -272,7 +273,8 @@ def _plan_key(sc: Scenario, base: Path) -> tuple:
 def _circuit_key(sc: Scenario, base: Path) -> tuple:
     c = sc.circuit
     return (_file_key(_path_or_none(c.pump, base)), _file_key(_path_or_none(c.valve, base)),
-            c.pump_displacement_cm3_r, c.ls_bleed_mm)
+            c.pump_displacement_cm3_r, c.ls_bleed_mm,
+            json.dumps([c.pump_overrides, c.valve_overrides], sort_keys=True))
 
 
 def _scenario_machine(sc: Scenario, scenario_file: str | None, base: Path,
@@ -300,16 +302,18 @@ def circuit_key(sc: Scenario, scenario_file: str | None = None,
 
 def _scenario_circuit(machine: Machine, sc: Scenario, scenario_file: str | None,
                       base: Path, compile: bool | None = None) -> Circuit:
+    overrides = parameter_overrides(sc, scenario_file)  # errors name the scenario itself
     with _named_by(scenario_file, _circuit_files(sc, base)):
-        return machine_circuit(machine, sc, base, compile=compile)
+        return machine_circuit(machine, sc, base, compile=compile, overrides=overrides)
 
 
 def _circuit_parameters(sc: Scenario, scenario_file: str | None, base: Path) -> None:
     """Read the pump and valve files as :func:`machine_circuit` does (errors only)."""
     files = _circuit_files(sc, base)
+    overrides = parameter_overrides(sc, scenario_file)
     with _named_by(scenario_file, files):
-        load_dpx100(files["circuit.valve"])
-        load_pump(files["circuit.pump"])
+        load_dpx100(files["circuit.valve"], overrides.valve)
+        load_pump(files["circuit.pump"], overrides.pump)
 
 
 def _scenario_engine(sc: Scenario, scenario_file: str | None,
@@ -350,9 +354,12 @@ def _named_by(scenario_file: str | None, fields: Mapping[str, Path | None]) -> I
 
 
 def machine_circuit(machine: Machine, sc: Scenario | None = None,
-                    base: Path | None = None, *, compile: bool | None = None) -> Circuit:
+                    base: Path | None = None, *, compile: bool | None = None,
+                    overrides: ParameterOverrides | None = None) -> Circuit:
     """The ES 850 ZT circuit: MVP 60 + one DPX 100 section per cylinder (A = head side);
-    ``compile`` as :class:`twin.hydraulics.circuit.Circuit`."""
+    ``compile`` as :class:`twin.hydraulics.circuit.Circuit`; ``overrides``: the scenario's
+    parameter overrides (None: read from ``sc``)."""
+    overrides = overrides or parameter_overrides(sc)
     cyls = {}
     for name in machine.cylinder_names:
         geom = geometry_from_machine(machine.cylinder_params[name])
@@ -365,10 +372,10 @@ def machine_circuit(machine: Machine, sc: Scenario | None = None,
         # see MACHINE_LS_BLEED; a scenario may choose another drain ([circuit] ls_bleed_mm)
         ls_bleed_diameter=MACHINE_LS_BLEED if sc is None else sc.circuit.ls_bleed_mm * 1e-3)
     valve = load_dpx100(_path_or_none(sc.circuit.valve, base or Path.cwd())
-                        if sc is not None else None)
+                        if sc is not None else None, overrides.valve)
     pump = None
     if sc is not None:
-        pump = load_pump(_path_or_none(sc.circuit.pump, base or Path.cwd()))
+        pump = load_pump(_path_or_none(sc.circuit.pump, base or Path.cwd()), overrides.pump)
         d_max = sc.circuit.pump_displacement_cm3_r * 1e-6 / (2 * math.pi)
         pump = pump.replace(pump__displacement=d_max)
     supply = PumpSupply(pump) if pump is not None else None

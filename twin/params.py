@@ -83,6 +83,16 @@ class ParamSet:
         """SHA-256 of the source text: identifies the parameter set in logs."""
         return hashlib.sha256(self.text.encode()).hexdigest()[:16]
 
+    def with_values(self, values: Mapping[str, tuple[Any, str]]) -> ParamSet:
+        """A copy with some SI values replaced, each with its new source (key -> (value,
+        source), as :func:`parse_overrides` gives them); the text stays the file's."""
+        vals, sources = dict(self.values), dict(self.sources)
+        for key, (value, source) in values.items():
+            if key not in vals:
+                raise KeyError(key)
+            vals[key], sources[key] = value, source
+        return ParamSet(self.name, vals, sources, self.file, self.text, dict(self.meta))
+
     def replace(self, **overrides: Any) -> ParamSet:
         """A copy with some SI values replaced (for sweeps and calibration)."""
         vals = dict(self.values)
@@ -265,3 +275,71 @@ def load_params(path: str | Path, schema: Mapping[str, Spec], name: str = "") ->
     """Read and check a parameter file (see module docstring)."""
     text, doc = read_toml(path)
     return parse_params(doc, schema, file=str(path), name=name, text=text)
+
+
+#: how an override is written (see :func:`parse_overrides`)
+OVERRIDE_FORM = '"VALUE UNIT" such as "-0.2 mm", or { value = ..., unit = "..." }'
+
+
+def parse_overrides(entries: Mapping[str, Any], schema: Mapping[str, Spec], *, file: str,
+                    field: str, refused: Mapping[str, str] | None = None
+                    ) -> dict[str, tuple[Any, str]]:
+    """Parameter values that replace those of a parameter file, as a scenario gives them.
+
+    ``entries`` are keyed as in the file (TOML nesting or dotted keys: ``fc.preload_shift``);
+    each value is ``"VALUE UNIT"`` (a bare number for a dimensionless parameter), or an
+    inline table as in a parameter file (``value``/``unit``, or ``x``/``x_unit``/``y``/
+    ``y_unit`` for a table; ``source`` optional). Checked against ``schema`` like the file
+    itself (unit, sign, range, monotone table). ``refused``: keys that must be set elsewhere,
+    with where. Returns key -> (SI value, source); the source names ``file`` and ``field``.
+    Errors are one :class:`TwinInputError` naming ``file`` and ``field.<key>``."""
+    out: dict[str, tuple[Any, str]] = {}
+    for key, node in _flatten(entries).items():
+        name = f"{field}.{key}"
+        spec = schema.get(key)
+        if spec is None:
+            raise TwinInputError(f"unknown parameter {key!r}", file=file, field=name,
+                                 expected=f"a key of the parameter file ({_some_keys(schema)})")
+        if refused and key in refused:
+            raise TwinInputError("is set elsewhere", file=file, field=name,
+                                 expected=refused[key])
+        source = f"override: {field}.{key} of {Path(file).name}"
+        value, given = _parse_one(name, _override_node(node, spec, name, file, source), spec,
+                                  file)
+        out[key] = (value, source if given == source else f"{given} ({source})")
+    return out
+
+
+def _some_keys(schema: Mapping[str, Spec]) -> str:
+    keys = sorted(k for k, s in schema.items() if s.kind == "scalar")
+    return ", ".join(keys[:4]) + ", ..."
+
+
+def _override_node(node: Any, spec: Spec, name: str, file: str, source: str
+                   ) -> dict[str, Any]:
+    """An override as the inline table of a parameter file (``_parse_one``'s input)."""
+    if isinstance(node, Mapping):
+        return {"source": source, **node}
+    if spec.kind != "scalar":
+        raise TwinInputError(f"{node!r} for a {spec.kind}", file=file, field=name,
+                             expected="an inline table as in the parameter file")
+    if _only_numbers(node) and spec.dim == "1":
+        return {"value": node, "unit": "1", "source": source}
+    if not isinstance(node, str):
+        raise TwinInputError(f"{node!r} has no unit", file=file, field=name,
+                             expected=OVERRIDE_FORM)
+    number, _, unit = node.strip().partition(" ")
+    try:
+        value = float(number)
+    except ValueError:
+        raise TwinInputError(f"{node!r} is not a number and a unit", file=file, field=name,
+                             expected=OVERRIDE_FORM) from None
+    unit = unit.strip() or ("1" if spec.dim == "1" else "")
+    if not unit:
+        raise TwinInputError(f"{node!r} has no unit", file=file, field=name,
+                             expected=_expect_unit(spec.dim))
+    try:
+        _unit({"unit": unit}, "unit", spec.dim, name, file)
+    except TwinInputError as exc:  # the unit is part of the value here, not a .unit key
+        raise TwinInputError(exc.problem, file=file, field=name, expected=exc.expected) from None
+    return {"value": value, "unit": unit, "source": source}

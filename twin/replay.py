@@ -59,7 +59,7 @@ from twin.hydraulics.pump import PumpParams, load_pump
 from twin.hydraulics.valve import ValveParams, load_dpx100
 from twin.io import topics as tp
 from twin.io.field import FieldLog
-from twin.scenario import ENGINE_RPM_RANGE, FUNCTIONS, MAX_DURATION_S
+from twin.scenario import ENGINE_RPM_RANGE, FUNCTIONS, MAX_DURATION_S, parameter_overrides
 
 #: Port pressure (Pa) given to a working port whose pressure the field log does not carry.
 #: Assumed: a light constant load (a few bar of return back pressure plus a light tool).
@@ -784,8 +784,13 @@ def replay(log: FieldLog, *, mode: str = "hydraulics", pump: PumpParams | None =
 
 def pump_and_valve(scenario: Any = None, base: Path | None = None,
                    pump_file: str | Path | None = None,
-                   valve_file: str | Path | None = None) -> tuple[PumpParams, ValveParams]:
-    """Parameter sets: explicit files first, then the scenario's ``[circuit]``, else bundled."""
+                   valve_file: str | Path | None = None,
+                   scenario_file: str | Path | None = None) -> tuple[PumpParams, ValveParams]:
+    """Parameter sets: explicit files first, then the scenario's ``[circuit]``, else bundled;
+    the scenario's ``pump_overrides``/``valve_overrides`` on top (errors name
+    ``scenario_file``)."""
+    overrides = parameter_overrides(scenario, None if scenario_file is None
+                                    else str(scenario_file))
     if scenario is not None:
         base = base or Path.cwd()
 
@@ -797,11 +802,11 @@ def pump_and_valve(scenario: Any = None, base: Path | None = None,
 
         pump_file = pump_file or scenario_path(scenario.circuit.pump)
         valve_file = valve_file or scenario_path(scenario.circuit.valve)
-    pump = load_pump(pump_file)
+    pump = load_pump(pump_file, overrides.pump)
     if scenario is not None:
         d_max = scenario.circuit.pump_displacement_cm3_r * 1e-6 / (2 * math.pi)
         pump = pump.replace(pump__displacement=d_max)
-    return pump, load_dpx100(valve_file)
+    return pump, load_dpx100(valve_file, overrides.valve)
 
 
 FIELD_ATTACHMENT_PREFIX = "field/"

@@ -16,6 +16,8 @@ model is built (:meth:`twin.cosim.TwinModel.from_scenario`).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -23,7 +25,9 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from twin.errors import TwinInputError
 from twin.hydraulics.circuit import MACHINE_LS_DRAIN
-from twin.params import read_toml
+from twin.hydraulics.pump import PUMP_SCHEMA
+from twin.hydraulics.valve import VALVE_SCHEMA
+from twin.params import parse_overrides, read_toml
 
 FUNCTIONS = ("boom", "arm", "bucket")
 
@@ -76,6 +80,12 @@ class CircuitSpec(_Strict):
     #: bleed. The range brackets both with margin (chosen, not from a data sheet): below
     #: 0.1 mm the LS line hardly drains, above 3 mm the drain is wider than the LS passages.
     ls_bleed_mm: Annotated[float, Field(ge=0.1, le=3.0)] = MACHINE_LS_DRAIN * 1e3
+    #: values replacing those of the pump / valve file, keyed as in the file, each with its
+    #: unit: ``[circuit.pump_overrides]`` ``fc.preload_shift = "-0.2 mm"`` (or an inline
+    #: table as in the file). Checked against the file's schema when the model is built
+    #: (twin.params.parse_overrides), so that a sweep can vary any parameter of the circuit.
+    pump_overrides: dict[str, Any] = Field(default_factory=dict)
+    valve_overrides: dict[str, Any] = Field(default_factory=dict)
 
 
 class EngineSpec(_Strict):
@@ -286,9 +296,38 @@ def _expected(err: dict[str, Any]) -> str:
     return ""
 
 
+#: pump file keys a scenario sets through its own fields, not ``pump_overrides``
+_PUMP_KEYS_SET_ELSEWHERE = {"pump.displacement": "circuit.pump_displacement_cm3_r"}
+
+
+@dataclass(frozen=True)
+class ParameterOverrides:
+    """A scenario's ``[circuit] pump_overrides`` and ``valve_overrides`` in SI: key ->
+    (value, source), as :meth:`twin.params.ParamSet.with_values` takes them."""
+
+    pump: Mapping[str, tuple[Any, str]]
+    valve: Mapping[str, tuple[Any, str]]
+
+
+def parameter_overrides(sc: Scenario | None, scenario_file: str | None = None
+                        ) -> ParameterOverrides:
+    """The scenario's parameter overrides, checked against the pump and valve schemas;
+    one-line errors name the scenario file and ``circuit.<pump|valve>_overrides.<key>``."""
+    if sc is None:
+        return ParameterOverrides({}, {})
+    file = scenario_file or "scenario"
+    c = sc.circuit
+    return ParameterOverrides(
+        parse_overrides(c.pump_overrides, PUMP_SCHEMA, file=file,
+                        field="circuit.pump_overrides", refused=_PUMP_KEYS_SET_ELSEWHERE),
+        parse_overrides(c.valve_overrides, VALVE_SCHEMA, file=file,
+                        field="circuit.valve_overrides"))
+
+
 def parse_scenario(doc: dict[str, Any], file: str = "<scenario>") -> Scenario:
+    """The validated scenario of a TOML document, its parameter overrides checked too."""
     try:
-        return Scenario.model_validate(doc)
+        sc = Scenario.model_validate(doc)
     except ValidationError as exc:
         # An unknown key (often a misspelt unit suffix) explains the 'missing' that follows it.
         errors = sorted(exc.errors(), key=lambda e: e.get("type") != "extra_forbidden")
@@ -298,6 +337,8 @@ def parse_scenario(doc: dict[str, Any], file: str = "<scenario>") -> Scenario:
             msg = "unknown key"
         raise TwinInputError(msg, file=file, field=_loc(err) or None,
                              expected=_expected(err) or None) from None
+    parameter_overrides(sc, file)
+    return sc
 
 
 def checked_duration(value: Any, macro_step_ms: float, *, field: str,

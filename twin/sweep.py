@@ -47,6 +47,8 @@ COMPLETE, DIVERGED, ERROR, INTERRUPTED = "complete", "diverged", "error", "inter
 
 _SEGMENT = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\[([1-9][0-9]*)\])?$")
 _BARE_WORD = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*$")
+#: a number with its unit, as a parameter override takes it (``fc.preload_shift=-0.2 mm``)
+_QUANTITY = re.compile(r"^[-+]?[0-9.]+(?:[eE][-+]?[0-9]+)?\s+[A-Za-z%(][^\s,]*$")
 
 
 @dataclass(frozen=True)
@@ -128,11 +130,12 @@ def _split_values(rhs: str, where: str) -> list[str]:
 
 
 def _scalar(text: str, where: str) -> Any:
-    """A TOML scalar (number, quoted string, boolean); a bare word such as clay is a string."""
+    """A TOML scalar (number, quoted string, boolean); a bare word such as clay, or a number
+    with a unit such as -0.2 mm, is a string."""
     try:
         value = tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
-        if _BARE_WORD.match(text):
+        if _BARE_WORD.match(text) or _QUANTITY.match(text):
             return text
         raise TwinInputError(f"cannot read the value {text!r}", field=where,
                              expected="a number or a string") from None

@@ -64,7 +64,14 @@ def execute(args: argparse.Namespace) -> int:
     check_engine_rpm(args.engine_rpm)
     scenario = load_scenario(args.scenario) if args.scenario else None
     base = Path(args.scenario).parent if args.scenario else None
-    pump, valve = pump_and_valve(scenario, base, args.pump, args.valve)
+    pump, valve = pump_and_valve(scenario, base, args.pump, args.valve,
+                                 scenario_file=args.scenario)
+    if args.output and scenario is not None and (scenario.circuit.pump_overrides
+                                                 or scenario.circuit.valve_overrides):
+        # -o rewrites the parameter files' text: the scenario's overrides would be lost
+        raise TwinInputError("has pump_overrides/valve_overrides, which -o would not write",
+                             file=args.scenario, field="circuit",
+                             expected="the values in a --pump/--valve file, or no -o")
     protect = [args.field, args.mapping, args.scenario, pump.source.file, valve.params.file]
     if args.output:
         cal.check_outputs(names, args.output, protect=protect, force=args.force)

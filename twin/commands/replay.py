@@ -73,7 +73,8 @@ def execute(args: argparse.Namespace) -> int:
         print("twin replay: note: --soil is used by --mode full only", file=sys.stderr)
     scenario = load_scenario(args.scenario) if args.scenario else None
     base = Path(args.scenario).parent if args.scenario else None
-    pump, valve = rp.pump_and_valve(scenario, base, args.pump, args.valve)
+    pump, valve = rp.pump_and_valve(scenario, base, args.pump, args.valve,
+                                    scenario_file=args.scenario)
     log = read_field_log(field, args.mapping)
     with written_atomically(out, replace=args.force) as tmp:
         if args.mode == "full":

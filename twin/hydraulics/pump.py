@@ -71,6 +71,7 @@ plate (p_c = H(p_s, n) <= p_s). At stand-by the FC must open further than at loa
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -301,10 +302,12 @@ class PumpParams:
         return PumpParams.from_paramset(self.source.replace(**overrides))
 
 
-def load_pump(path: str | Path | None = None) -> PumpParams:
-    """Pump parameters (default ``twin/data/mvp60.toml``); TwinInputError if the file is bad."""
+def load_pump(path: str | Path | None = None,
+              values: Mapping[str, tuple[Any, str]] | None = None) -> PumpParams:
+    """Pump parameters (default ``twin/data/mvp60.toml``); TwinInputError if the file is bad.
+    ``values``: key -> (SI value, source) replacing the file's (``params.parse_overrides``)."""
     ps = load_params(path or data_path("mvp60.toml"), PUMP_SCHEMA, name="mvp60")
-    return PumpParams.from_paramset(ps)
+    return PumpParams.from_paramset(ps.with_values(values) if values else ps)
 
 
 def outlet_pressure_rate(q_out, q_load, p_s, volume, oil: Oil, dvolume_dt=0.0):

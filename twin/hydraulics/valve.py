@@ -77,6 +77,7 @@ and CasADi SX (the circuit builds its state derivative from them). SI units thro
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -271,12 +272,17 @@ def valve_params_from(ps: ParamSet) -> ValveParams:
     )
 
 
-def load_dpx100(path: str | Path | None = None, **overrides: Any) -> ValveParams:
+def load_dpx100(path: str | Path | None = None,
+                values: Mapping[str, tuple[Any, str]] | None = None,
+                **overrides: Any) -> ValveParams:
     """Read ``dpx100.toml`` (or ``path``), check it, return :class:`ValveParams`.
 
+    ``values``: key -> (SI value, source) replacing the file's (``params.parse_overrides``);
     ``overrides`` replace SI values by key (``relief__port_setting=330e5``).
     """
     ps = load_params(path or data_path("dpx100.toml"), VALVE_SCHEMA, name="dpx100")
+    if values:
+        ps = ps.with_values(values)
     if overrides:
         ps = ps.replace(**overrides)
     return valve_params_from(ps)
