@@ -195,3 +195,42 @@ def test_the_readme_cut_off_example_keeps_the_piston_area_and_lowers_the_setting
     assert lower.area == pytest.approx(base.area, rel=2e-4)
     assert (base.lift_pressure() - lower.lift_pressure()) / 1e5 == pytest.approx(
         (609.0 - 560.3) / base.area / 1e5, rel=2e-4)
+
+
+# -- [machine.overrides]: the machine data file (cylinder sizes) ----------------------------
+
+def _table_with(section, entries):
+    doc = tomllib.loads(TABLE.read_text())
+    doc[section] = entries
+    return parse_scenario(doc, str(TABLE))
+
+
+def test_a_cylinder_bore_override_reaches_the_mechanics_and_the_circuit():
+    """Boom cylinder 110 -> 120 mm bore: head area pi/4 * 0.12^2 = 113.1 cm2 in the machine
+    and in the circuit's cylinder alike (the rest of the file unchanged)."""
+    from twin.cosim import TwinModel  # noqa: PLC0415
+
+    sc = _table_with("machine", {"overrides": {"cylinders": {"boom": {"bore": "120 mm"}}}})
+    model = TwinModel.from_scenario(sc, str(TABLE), compile=False)
+    boom = model.machine.cylinder_params["boom"]
+    assert boom.bore == pytest.approx(0.120, rel=1e-15)
+    assert boom.area_head == pytest.approx(math.pi / 4 * 0.12 ** 2, rel=1e-12)
+    assert model.machine.cylinder_params["arm"].bore == pytest.approx(0.095, rel=1e-15)
+    hydraulic = model.circuit.cylinders["boom"].geometry
+    assert hydraulic.area_head == pytest.approx(boom.area_head, rel=1e-12)
+
+
+@pytest.mark.parametrize(("entries", "field", "says"), [
+    ({"cylinders": {"boom": {"bore": "120 bar"}}}, "cylinders.boom.bore", "is a pressure"),
+    ({"cylinders": {"boom": {"bore": "50 mm"}}}, "cylinders.boom.bore",
+     "rod 60 mm is not thinner than the bore 50 mm"),
+    ({"cylinders": {"stick": {"bore": "50 mm"}}}, "cylinders.stick.bore", "unknown parameter"),
+])
+def test_a_bad_machine_override_names_the_scenario_and_the_field(entries, field, says):
+    from twin.cosim import TwinModel  # noqa: PLC0415
+
+    sc = _table_with("machine", {"overrides": entries})
+    with pytest.raises(TwinInputError) as err:
+        TwinModel.from_scenario(sc, str(TABLE), compile=False)
+    assert (err.value.file, err.value.field) == (str(TABLE), f"machine.overrides.{field}")
+    assert says in err.value.problem

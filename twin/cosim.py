@@ -60,9 +60,11 @@ from twin.hydraulics.circuit import (
 from twin.hydraulics.cylinder import geometry_from_machine, machine_cylinder
 from twin.hydraulics.pump import load_pump
 from twin.hydraulics.valve import load_dpx100
-from twin.mechanics.machine import Machine, MechState
+from twin.mechanics.machine import Machine, MechState, default_machine_toml
+from twin.mechanics.machine_data import machine_data_schema
 from twin.motion.operator import FlowGain, TrackingOperator, ValveTableOperator
 from twin.motion.trajectory import QuinticTrajectory
+from twin.params import parse_overrides
 from twin.scenario import FUNCTIONS, ParameterOverrides, Scenario, parameter_overrides
 
 DEG = math.pi / 180.0
@@ -263,7 +265,8 @@ def _machine_files(sc: Scenario, base: Path) -> tuple[Path | None, Path | None]:
 
 
 def _machine_key(sc: Scenario, base: Path) -> tuple:
-    return tuple(_file_key(p) for p in _machine_files(sc, base))
+    return (*(_file_key(p) for p in _machine_files(sc, base)),
+            json.dumps(sc.machine.overrides, sort_keys=True))
 
 
 def _plan_key(sc: Scenario, base: Path) -> tuple:
@@ -283,8 +286,20 @@ def _scenario_machine(sc: Scenario, scenario_file: str | None, base: Path,
 
     def load() -> Machine:
         with _named_by(scenario_file, {"machine.urdf": urdf, "machine.machine": data}):
-            return Machine.load(urdf, data)
+            values, at = machine_overrides(sc, scenario_file, data)
+            return Machine.load(urdf, data, values=values, values_at=at)
     return _memo(parts, ("machine", *_machine_key(sc, base)), load)
+
+
+def machine_overrides(sc: Scenario, scenario_file: str | None, data_file: Path | None
+                      ) -> tuple[dict[str, tuple[Any, str]], tuple[str, str]]:
+    """A scenario's ``[machine.overrides]`` in SI (key -> (value, source)), checked against
+    the keys of its machine data file, and where they came from (file, field)."""
+    at = (scenario_file or "scenario", "machine.overrides")
+    if not sc.machine.overrides:
+        return {}, at
+    schema = machine_data_schema(data_file or default_machine_toml())
+    return parse_overrides(sc.machine.overrides, schema, file=at[0], field=at[1]), at
 
 
 def _circuit_files(sc: Scenario, base: Path) -> dict[str, Path | None]:
@@ -343,6 +358,8 @@ def _named_by(scenario_file: str | None, fields: Mapping[str, Path | None]) -> I
     try:
         yield
     except TwinInputError as exc:
+        if scenario_file is not None and exc.file == scenario_file:
+            raise  # already about the scenario (an override in it)
         named = {f: p for f, p in fields.items() if p is not None}
         field = next((f for f, p in named.items()
                       if exc.file is not None and Path(exc.file) == p), None)

@@ -67,6 +67,10 @@ class Meta(_Strict):
 class MachineSpec(_Strict):
     urdf: _FileRef = "bundled"
     machine: _FileRef = "bundled"
+    #: values replacing those of the machine data file, keyed as in it, with their units:
+    #: ``[machine.overrides]`` ``cylinders.boom.bore = "95 mm"``. Its keys follow the file's
+    #: cylinders, so they are checked when the model is built (twin.cosim).
+    overrides: dict[str, Any] = Field(default_factory=dict)
 
 
 class CircuitSpec(_Strict):

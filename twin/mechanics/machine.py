@@ -43,7 +43,7 @@ from dataclasses import dataclass
 from math import cos, sin, sqrt
 from pathlib import Path
 from types import MappingProxyType
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -148,12 +148,15 @@ class Machine:
     # ---- building -------------------------------------------------------------------------
     @classmethod
     def load(cls, urdf_path: str | Path | None = None, machine_toml: str | Path | None = None,
-             settings: IntegratorSettings | None = None) -> Machine:
-        """The machine of a URDF and its machine data file (default: the bundled ES 850 ZT)."""
+             settings: IntegratorSettings | None = None, *,
+             values: Mapping[str, tuple[Any, str]] | None = None,
+             values_at: tuple[str, str] | None = None) -> Machine:
+        """The machine of a URDF and its machine data file (default: the bundled ES 850 ZT);
+        ``values``/``values_at`` replace values of the data file (:func:`load_machine_data`)."""
         urdf = Path(urdf_path) if urdf_path is not None else default_urdf()
         toml = Path(machine_toml) if machine_toml is not None else default_machine_toml()
         model, masses = load_urdf(urdf)
-        return cls(model, masses, load_machine_data(toml), str(urdf),
+        return cls(model, masses, load_machine_data(toml, values, values_at), str(urdf),
                    settings or IntegratorSettings())
 
     def __init__(self, model: pin.Model, masses: Mapping[str, float], data: MachineData,

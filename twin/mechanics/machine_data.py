@@ -16,6 +16,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from twin.errors import TwinInputError
 from twin.params import Spec, parse_params, read_toml
@@ -96,24 +97,46 @@ def _text(ps, key: str, file: str) -> str:
     return value
 
 
-def load_machine_data(path: str | Path) -> MachineData:
-    """Read and check a machine data file (see module docstring)."""
+def machine_data_schema(path: str | Path) -> dict[str, Spec]:
+    """The keys a machine data file may hold (its cylinders' fields follow its own
+    ``[cylinders.<name>]`` tables); TwinInputError if the file has none."""
     path = Path(path)
-    text, doc = read_toml(path)
+    return _schema(_cylinder_names(read_toml(path)[1], path))
+
+
+def _cylinder_names(doc: Mapping[str, Any], path: Path) -> list[str]:
     cylinders = doc.get("cylinders")
     if not isinstance(cylinders, Mapping) or not cylinders:
         raise TwinInputError("no [cylinders.<name>] section", file=path, field="cylinders",
                              expected="one table per cylinder, e.g. [cylinders.boom]")
-    names = list(cylinders)
+    return list(cylinders)
+
+
+def load_machine_data(path: str | Path,
+                      values: Mapping[str, tuple[Any, str]] | None = None,
+                      values_at: tuple[str, str] | None = None) -> MachineData:
+    """Read and check a machine data file (see module docstring). ``values``: key -> (SI
+    value, source) replacing the file's (``twin.params.parse_overrides``); ``values_at``:
+    the (file, field) they came from, which an error in one of them names."""
+    path = Path(path)
+    text, doc = read_toml(path)
+    names = _cylinder_names(doc, path)
     ps = parse_params(doc, _schema(names), file=str(path), text=text)
+    if values:
+        ps = ps.with_values(values)
     file = str(path)
     cyls = []
     for name in names:
         g = ps.group(f"cylinders.{name}")
         if g["rod"] >= g["bore"]:
+            key = next((f"cylinders.{name}.{k}" for k in ("rod", "bore")
+                        if f"cylinders.{name}.{k}" in (values or {})), None)
+            at_file, at_field = (values_at or (file, ""))
+            where = (at_file, f"{at_field}.{key}") if key and values_at else (
+                file, f"cylinders.{name}.rod")
             raise TwinInputError(f"rod {g['rod'] * 1e3:g} mm is not thinner than the bore "
-                                 f"{g['bore'] * 1e3:g} mm", file=file,
-                                 field=f"cylinders.{name}.rod", expected="rod < bore")
+                                 f"{g['bore'] * 1e3:g} mm", file=where[0], field=where[1],
+                                 expected="rod < bore")
         cyls.append(CylinderParams(
             name=name, barrel_frame=_text(ps, f"cylinders.{name}.barrel_frame", file),
             rod_frame=_text(ps, f"cylinders.{name}.rod_frame", file), bore=g["bore"],
