@@ -61,3 +61,29 @@ def test_bad_inputs_are_refused_before_the_run(kwargs, field):
     with pytest.raises(TwinInputError) as err:
         run(TABLE_7_10, **kwargs)
     assert field in str(err.value)
+
+
+def test_the_log_records_the_overrides_as_twin_run_set_does(tmp_path):
+    """The API's log and a ``twin run --set`` log of the same override carry the same
+    overrides.txt and metadata (one recorder helper for run, sweep and the API)."""
+    from twin.cli import main
+    from twin.io.reader import RunLog
+
+    api_log, cli_log = tmp_path / "api.mcap", tmp_path / "cli.mcap"
+    run(TABLE_7_10, duration_s=0.01, overrides={"engine.speed_rpm": 1500, "soil.type": "clay"},
+        log=api_log)
+    assert main(["run", str(TABLE_7_10), "-o", str(cli_log), "--duration-s", "0.01", "--quiet",
+                 "--set", "engine.speed_rpm=1500", "--set", "soil.type=clay"]) == 0
+    api, cli = RunLog.open(api_log), RunLog.open(cli_log)
+    assert api.attachments["overrides.txt"].data == cli.attachments["overrides.txt"].data == \
+        b"--set engine.speed_rpm=1500\n--set soil.type=clay\n"
+    assert api.metadata["overrides"] == cli.metadata["overrides"] == \
+        "engine.speed_rpm=1500, soil.type=clay"
+    assert api.metadata["param_hash"] == cli.metadata["param_hash"]
+
+
+def test_a_run_without_overrides_records_none(tmp_path):
+    from twin.io.reader import RunLog
+
+    log = RunLog.open(run(TABLE_7_10, duration_s=0.01, log=tmp_path / "r.mcap").log.path)
+    assert "overrides.txt" not in log.attachments and "overrides" not in log.metadata

@@ -12,8 +12,9 @@ What ``twin run`` does, as one call that returns an object instead of printing::
     r.linearise().modes()                    # the modes at the end of the run (twin modes)
 
 ``overrides`` are scenario fields by their dotted path (as ``twin sweep --set``), validated
-like the file itself. The run is logged to ``log`` (an MCAP file, as ``twin run -o``), or to a
-temporary file that lives as long as the result does.
+like the file itself. The run is logged to ``log`` (an MCAP file, as ``twin run -o``, the
+overrides recorded as ``twin run --set`` records them), or to a temporary file that lives as
+long as the result does.
 """
 
 from __future__ import annotations
@@ -72,7 +73,7 @@ def run(scenario: str | Path | None = None, *, duration_s: float | None = None,
     from twin.io.sim_log import RunRecorder  # noqa: PLC0415
     from twin.outputs import check_output, written_atomically  # noqa: PLC0415
     from twin.scenario import checked_duration, parse_scenario, scenario_document  # noqa: PLC0415
-    from twin.sweep import with_values  # noqa: PLC0415
+    from twin.sweep import override_texts, with_values  # noqa: PLC0415
 
     path = Path(scenario) if scenario is not None else bundled_path("scenarios",
                                                                      DEFAULT_SCENARIO)
@@ -86,7 +87,8 @@ def run(scenario: str | Path | None = None, *, duration_s: float | None = None,
                  inputs={"scenario": path})
     model = TwinModel.from_scenario(sc, str(path))
     with written_atomically(log_path, replace=overwrite) as part:
-        recorder = RunRecorder(part, model)
+        # recorded as twin run --set records them: the log and its scenario reproduce the run
+        recorder = RunRecorder(part, model, overrides=override_texts(overrides or {}))
         try:
             state, summary = simulate(model, on_sample=recorder, duration=duration)
         except BaseException:

@@ -407,21 +407,33 @@ def _problem(exc: Exception) -> str:
 
 
 def _recorder(case: Case, model: Any) -> Any:
-    """The case's log writer (None without --logs), writing under the temporary name."""
+    """The case's log writer (None without --logs), writing under the temporary name; its
+    values are recorded as ``twin run --set`` records its overrides."""
     if case.log is None:
         return None
     from twin.io.sim_log import RunRecorder  # noqa: PLC0415
     from twin.outputs import part_path  # noqa: PLC0415
 
-    values = "\n".join(f"{k} = {_toml(v)}" for k, v in case.values.items()) + "\n"
-    return RunRecorder(part_path(case.log), model,
-                       extra_metadata={"sweep_case": case.index, "sweep_values": case.label()},
-                       extra_attachments={"sweep_case.toml": ("application/toml",
-                                                              values.encode())})
+    return RunRecorder(part_path(case.log), model, extra_metadata={"sweep_case": case.index},
+                       overrides=case.texts)
+
+
+def override_texts(values: Mapping[str, Any]) -> dict[str, str]:
+    """Override values (field path -> value, as ``twin.api.run`` takes them) as a ``--set``
+    would type them: each text reads back as its value (:func:`parse_axis`)."""
+    return {key: _typed(value) for key, value in values.items()}
+
+
+def _typed(value: Any) -> str:
+    """A string as a bare word when it reads back as itself (clay, not "clay"), else TOML."""
+    value = _plain(value)
+    if isinstance(value, str) and _BARE_WORD.match(value) and _scalar(value, "") == value:
+        return value
+    return _toml(value)
 
 
 def _toml(value: Any) -> str:
-    """A scalar as TOML (the case's values, as dotted keys over the scenario's tables)."""
+    """A scalar as TOML."""
     import json  # noqa: PLC0415
 
     if isinstance(value, bool):

@@ -115,12 +115,15 @@ def test_a_diverged_case_is_recorded_and_the_sweep_goes_on(tmp_path, capsys):
     for row in rows:
         log = RunLog.open(row["log"])
         assert log.run_end["status"] == row["status"]
-        assert "sweep_case.toml" in log.attachments and "scenario.toml" in log.attachments
+        assert "overrides.txt" in log.attachments and "scenario.toml" in log.attachments
     assert sorted(p.name for p in logs.iterdir()) == [
         "case-0_run.divergence_pressure_bar=50.mcap",
         "case-1_run.divergence_pressure_bar=600.mcap"]
-    assert RunLog.open(rows[1]["log"]).attachments["sweep_case.toml"].data == \
-        b"run.divergence_pressure_bar = 600\n"
+    # recorded as twin run --set records its overrides
+    case_1 = RunLog.open(rows[1]["log"])
+    assert case_1.attachments["overrides.txt"].data == b"--set run.divergence_pressure_bar=600\n"
+    assert case_1.metadata["overrides"] == "run.divergence_pressure_bar=600"
+    assert case_1.metadata["sweep_case"] == "1"
 
 
 @pytest.mark.parametrize("sets,field", [

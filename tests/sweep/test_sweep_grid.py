@@ -78,3 +78,18 @@ def test_log_names_carry_the_index_and_the_values():
     assert log_name(7, 3, {"engine.speed_rpm": "1500", "soil.type": "clay"}) == \
         "case-007_engine.speed_rpm=1500_soil.type=clay.mcap"
     assert log_name(0, 1, {"meta.name": "\"a b/c\""}) == "case-0_meta.name=-a-b-c-.mcap"
+
+
+def test_override_values_are_typed_as_a_set_that_reads_back_as_them():
+    import numpy as np
+
+    from twin.sweep import override_texts
+
+    values = {"a": 1500, "b": 0.75, "c": "clay", "d": "true", "e": True, "f": "dense sand",
+              "g": np.float64(2.5), "h": "inf"}
+    texts = override_texts(values)
+    assert texts == {"a": "1500", "b": "0.75", "c": "clay", "d": '"true"', "e": "true",
+                     "f": '"dense sand"', "g": "2.5", "h": '"inf"'}
+    for key, text in texts.items():
+        (value,) = parse_axis(f"{key}={text}").values
+        assert value == values[key] and type(value) is type(values[key]) or key == "g"

@@ -131,15 +131,6 @@ def scenario_and_overrides(path: Path, sets: list[str]) -> tuple[Scenario, dict[
     return scenario_with(path, sets)
 
 
-def _override_record(overrides: dict[str, str]) -> dict[str, tuple[str, bytes]]:
-    """The --set overrides as an attachment of the log: the scenario.toml attached beside it
-    and these reproduce the run (``twin run scenario.toml --set ...``)."""
-    if not overrides:
-        return {}
-    text = "".join(f"--set {k}={v}\n" for k, v in overrides.items())
-    return {"overrides.txt": ("text/plain", text.encode())}
-
-
 def _run(model: TwinModel, duration: float, out: Path | None, scenario: str, *,
          quiet: bool, overrides: dict[str, str] | None = None
          ) -> tuple[RunSummary, Path | None]:
@@ -152,10 +143,7 @@ def _run(model: TwinModel, duration: float, out: Path | None, scenario: str, *,
     recorder = None
     if out is not None:
         from twin.io.sim_log import RunRecorder  # noqa: PLC0415
-        overrides = overrides or {}
-        recorder = RunRecorder(part_path(out), model, extra_attachments=_override_record(
-            overrides), extra_metadata={"overrides": ", ".join(
-                f"{k}={v}" for k, v in overrides.items())} if overrides else None)
+        recorder = RunRecorder(part_path(out), model, overrides=overrides)
     try:
         with _Progress(duration, quiet=quiet) as advance:
             _, summary = simulate(model, on_sample=recorder, progress=advance,

@@ -17,6 +17,7 @@ bucket tip and ``/tf``. The values are bit for bit those of gathering them one b
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -95,11 +96,28 @@ def parameter_hash(attachments: dict[str, tuple[str, bytes]]) -> str:
     return h.hexdigest()[:16]
 
 
+def override_record(overrides: Mapping[str, str]
+                    ) -> tuple[dict[str, str], dict[str, tuple[str, bytes]]]:
+    """The scenario overrides of a run (field path -> value as ``--set`` types it) as its log
+    keeps them: the metadata ``overrides`` (``k=v, k=v``) and the attachment
+    ``overrides.txt`` (a ``--set k=v`` a line), which with the attached ``scenario.toml``
+    reproduce the run (``twin run scenario.toml --set ...``). Nothing without overrides."""
+    if not overrides:
+        return {}, {}
+    pairs = [f"{k}={v}" for k, v in overrides.items()]
+    text = "".join(f"--set {pair}\n" for pair in pairs)
+    return {"overrides": ", ".join(pairs)}, {"overrides.txt": ("text/plain", text.encode())}
+
+
 class RunRecorder:
-    """Writes the states of a run (call it at the log rate; see :func:`twin.cosim.simulate`)."""
+    """Writes the states of a run (call it at the log rate; see :func:`twin.cosim.simulate`).
+
+    ``overrides``: the scenario fields the run overrode, recorded by :func:`override_record`
+    (``twin run --set``, a sweep case, ``twin.api.run(overrides=...)`` alike)."""
 
     def __init__(self, path: str | Path, model: Any, *, extra_metadata: dict | None = None,
-                 extra_attachments: dict[str, tuple[str, bytes]] | None = None) -> None:
+                 extra_attachments: dict[str, tuple[str, bytes]] | None = None,
+                 overrides: Mapping[str, str] | None = None) -> None:
         self.model = model
         m, c = model.machine, model.circuit
         self.functions = model.functions
@@ -108,7 +126,8 @@ class RunRecorder:
         self.topics = tp.excavator_topics(joints=self.joints, cylinders=self.functions,
                                           sections=self.functions, losses=groups,
                                           terrain_points=TERRAIN_POINTS)
-        attachments = _attachments(model) | (extra_attachments or {})
+        override_meta, override_files = override_record(overrides or {})
+        attachments = _attachments(model) | (extra_attachments or {}) | override_files
         s = model.settings
         meta = {"param_hash": parameter_hash(attachments),
                 "solver": f"staggered macro step {s.dt * 1e3:g} ms; hydraulics ROS2 "
@@ -116,7 +135,7 @@ class RunRecorder:
                           f"{c.compiled}; mechanics midpoint + loop projection",
                 "log_rate_hz": f"{s.log_rate_hz:g}", "tf_rate_hz": f"{self._tf_rate():g}",
                 "scenario": model.scenario.meta.name if model.scenario else ""}
-        meta |= {k: str(v) for k, v in (extra_metadata or {}).items()}
+        meta |= {k: str(v) for k, v in (extra_metadata or {}).items()} | override_meta
         self.writer = RunLogWriter(path, topics=self.topics, attachments=attachments,
                                    metadata=meta)
         fs = self.functions
