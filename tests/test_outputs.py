@@ -82,16 +82,29 @@ def test_a_file_that_appears_meanwhile_is_not_replaced_and_the_result_is_kept(tm
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.mcap", "out.new.mcap"]
 
 
-def test_when_the_kept_name_is_taken_too_the_result_stays_at_its_temporary_name(tmp_path):
+def test_when_the_kept_name_is_taken_too_the_result_is_kept_by_the_process_id(tmp_path):
+    """Not at its temporary name: a later command writing OUT would remove that as stale."""
     out = tmp_path / "out.mcap"
     (tmp_path / "out.new.mcap").write_bytes(b"an earlier kept result")
+    pid_kept = tmp_path / f"out.new.{os.getpid()}.mcap"
+    with pytest.raises(TwinInputError, match=f"the result is in {pid_kept}"), \
+            written_atomically(out, replace=False) as part:
+        part.write_bytes(b"our result")
+        out.write_bytes(b"another process's file")
+    assert pid_kept.read_bytes() == b"our result" and not part.exists()
+    assert (tmp_path / "out.new.mcap").read_bytes() == b"an earlier kept result"
+    assert out.read_bytes() == b"another process's file"
+
+
+def test_when_both_kept_names_are_taken_the_result_stays_at_its_temporary_name(tmp_path):
+    out = tmp_path / "out.mcap"
+    (tmp_path / "out.new.mcap").write_bytes(b"an earlier kept result")
+    (tmp_path / f"out.new.{os.getpid()}.mcap").write_bytes(b"another")
     with pytest.raises(TwinInputError, match="the result is in .*out.mcap.[0-9]+.part"), \
             written_atomically(out, replace=False) as part:
         part.write_bytes(b"our result")
         out.write_bytes(b"another process's file")
     assert part.read_bytes() == b"our result"
-    assert (tmp_path / "out.new.mcap").read_bytes() == b"an earlier kept result"
-    assert out.read_bytes() == b"another process's file"
 
 
 def test_without_hard_links_a_check_before_the_rename_still_refuses(tmp_path, monkeypatch):
@@ -141,3 +154,40 @@ def test_put_in_place_keeps_a_file_that_appeared_unless_told_to_replace_it(tmp_p
     part.write_bytes(b"ours again")
     put_in_place(part, out, replace=True)
     assert out.read_bytes() == b"ours again" and not part.exists()
+
+
+def _a_pid_no_process_has() -> int:
+    with open("/proc/sys/kernel/pid_max") as f:
+        return int(f.read()) + 1
+
+
+def test_starting_to_write_removes_only_the_parts_of_ended_writers(tmp_path):
+    """A run killed by SIGKILL leaves OUT.<pid>.part behind forever: the next command writing
+    OUT removes it, but never a live process's (another command writing OUT), a file of
+    another name, a folder or a link."""
+    import subprocess
+
+    out = tmp_path / "run.mcap"
+    dead = tmp_path / f"run.mcap.{_a_pid_no_process_has()}.part"
+    dead.write_bytes(b"killed mid-run")
+    with subprocess.Popen(["sleep", "60"]) as live_process:
+        try:
+            live = tmp_path / f"run.mcap.{live_process.pid}.part"
+            live.write_bytes(b"another run, still writing")
+            kept = {name: tmp_path / name for name in (
+                "run.mcap.notes.part", "run.mcap.0.part", "run.mcap.01.part", "other.mcap.9.part",
+                "run.mcap.4999999.txt", "xrun.mcap.4999999.part", "run.mcap.4999999.part.old")}
+            for path in kept.values():
+                path.write_bytes(b"the user's")
+            folder = tmp_path / "run.mcap.4999998.part"
+            folder.mkdir()
+            link = tmp_path / "run.mcap.4999997.part"
+            link.symlink_to(tmp_path / "run.mcap.notes.part")
+            with written_atomically(out, replace=False) as part:
+                part.write_bytes(b"new")
+            assert not dead.exists()
+            assert live.read_bytes() == b"another run, still writing"
+            assert all(p.read_bytes() == b"the user's" for p in kept.values())
+            assert folder.is_dir() and link.is_symlink() and out.read_bytes() == b"new"
+        finally:
+            live_process.kill()

@@ -9,13 +9,17 @@ The temporary name is ``OUT.<pid>.part``, beside ``OUT``: two commands writing t
 output at once do not write into one file. Without ``--force`` the final rename does not
 replace a file that appeared at ``OUT`` while the command ran (another process wrote it):
 the result is then kept beside it (``r.mcap``: ``r.new.mcap``), and the command ends with one
-line naming both.
+line naming both. A process killed outright (SIGKILL, a power cut) leaves its ``OUT.<pid>.part``
+behind: the next command writing ``OUT`` removes it (:func:`fresh_part_path`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import errno
+import glob
 import os
+import re
 from collections.abc import Iterable, Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
@@ -24,6 +28,8 @@ from twin.errors import TwinInputError
 
 #: what a file being written is called until it is complete (after the process id)
 PART_SUFFIX = ".part"
+#: a process id as part_path writes it (ASCII digits, no leading zero)
+_PID = re.compile(r"[1-9][0-9]*")
 #: os.link errors that mean "this file system has no hard links", not "the target exists"
 _NO_HARD_LINKS = {errno.EPERM, errno.ENOTSUP, errno.EOPNOTSUPP, errno.ENOSYS, errno.EXDEV,
                   errno.EMLINK}
@@ -100,6 +106,42 @@ def part_path(out: Path) -> Path:
     return out.with_name(f"{out.name}.{os.getpid()}{PART_SUFFIX}")
 
 
+def fresh_part_path(out: Path) -> Path:
+    """:func:`part_path` of ``out`` for a command that starts writing it: the temporary files
+    that ended writers left beside it are removed first (:func:`remove_stale_parts`)."""
+    remove_stale_parts(out)
+    return part_path(out)
+
+
+def remove_stale_parts(out: Path, *, mine_too: bool = False) -> None:
+    """Remove the ``OUT.<pid>.part`` files beside ``out`` whose writing process has ended
+    (killed by SIGKILL, they stay forever). Only regular files of exactly that name: never a
+    live process's (another command writing ``OUT``: its pid may be another user's, alive
+    too), a folder or a link. ``mine_too``: this process's as well (it has stopped writing
+    ``out``). Best effort: a file that cannot be removed stays, and the command goes on."""
+    for part in out.parent.glob(f"{glob.escape(out.name)}.*{PART_SUFFIX}"):
+        pid = part.name[len(out.name) + 1:-len(PART_SUFFIX)]
+        if _PID.fullmatch(pid) and _writer_gone(int(pid), mine_too=mine_too) \
+                and part.is_file() and not part.is_symlink():
+            with contextlib.suppress(OSError):
+                part.unlink()
+
+
+def _writer_gone(pid: int, *, mine_too: bool) -> bool:
+    """Whether process ``pid`` has ended (this process: ``mine_too``)."""
+    if pid == os.getpid():
+        return mine_too
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except OverflowError:  # beyond a C int: no process has it
+        return True
+    except OSError:  # PermissionError: alive, another user's
+        return False
+    return False
+
+
 def kept_path(out: Path) -> Path:
     """Where a result goes when a file appeared at ``out`` while it was made."""
     return out.with_name(f"{out.stem}.new{out.suffix}")
@@ -113,7 +155,7 @@ def written_atomically(out: Path, *, replace: bool) -> Iterator[Path]:
     ``replace`` (``--force``): an existing ``out`` is replaced. Without it, a file that
     appeared at ``out`` after :func:`check_output` is left alone, the result is kept at
     :func:`kept_path` (or the temporary name) and a :class:`TwinInputError` names both."""
-    part = part_path(out)
+    part = fresh_part_path(out)
     kept = None
     try:
         yield part
@@ -140,7 +182,8 @@ def put_in_place(part: Path, out: Path, *, replace: bool) -> None:
     """Rename the finished ``part`` to ``out``. ``replace`` (``--force``): an existing
     ``out`` is replaced; without it, one that appeared after :func:`check_output` is left
     alone and :class:`OutputAppeared` names it and where the result went (beside it, at
-    :func:`kept_path`, else still at ``part``). A rename that fails is a TwinInputError."""
+    :func:`kept_path`, else still at ``part``; see :func:`_keep`). A rename that fails is a
+    TwinInputError."""
     try:
         if replace:
             os.replace(part, out)
@@ -171,11 +214,14 @@ def _put_if_absent(part: Path, target: Path) -> bool:
 
 
 def _keep(part: Path, out: Path) -> Path:
-    """Put the result at :func:`kept_path` if nothing is there; where it is now (else it
-    stays at ``part``)."""
-    try:
-        if _put_if_absent(part, kept_path(out)):
-            return kept_path(out)
-    except OSError:
-        pass
+    """Put the result at :func:`kept_path`, or ``r.new.<pid>.mcap`` if that is taken too (not
+    left at ``part``: once this process has ended, the next command writing ``out`` would
+    remove it as stale); where it is now (``part`` only if neither rename could be made)."""
+    pid_kept = out.with_name(f"{out.stem}.new.{os.getpid()}{out.suffix}")
+    for kept in (kept_path(out), pid_kept):
+        try:
+            if _put_if_absent(part, kept):
+                return kept
+        except OSError:
+            pass
     return part

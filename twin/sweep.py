@@ -412,9 +412,9 @@ def _recorder(case: Case, model: Any) -> Any:
     if case.log is None:
         return None
     from twin.io.sim_log import RunRecorder  # noqa: PLC0415
-    from twin.outputs import part_path  # noqa: PLC0415
+    from twin.outputs import fresh_part_path  # noqa: PLC0415
 
-    return RunRecorder(part_path(case.log), model, extra_metadata={"sweep_case": case.index},
+    return RunRecorder(fresh_part_path(case.log), model, extra_metadata={"sweep_case": case.index},
                        overrides=case.texts)
 
 

@@ -304,6 +304,19 @@ def test_a_run_leaves_another_runs_temporary_log_alone(tmp_path):
     assert all(o.read_bytes() == b"another run, still writing" for o in others)
 
 
+def test_a_run_removes_the_temporary_log_of_a_killed_run(tmp_path):
+    """A run killed by SIGKILL left RUN.mcap.<its pid>.part forever; the next run onto the same
+    -o removes it (its writer has ended), and keeps a live process's (pid 1)."""
+    with open("/proc/sys/kernel/pid_max") as f:
+        killed = tmp_path / f"run.mcap.{int(f.read()) + 1}.part"
+    killed.write_bytes(b"a killed run's")
+    live = tmp_path / "run.mcap.1.part"
+    live.write_bytes(b"another run, still writing")
+    out = tmp_path / "run.mcap"
+    assert main(["run", str(TABLE), "-o", str(out), "--duration-s", "0.01", "--quiet"]) == 0
+    assert not killed.exists() and live.exists() and _status(out) == "complete"
+
+
 def test_set_overrides_a_scenario_field_and_the_log_records_it(tmp_path):
     """twin run --set KEY=VALUE: the value reaches the run (the ideal engine turns the pump at
     1500 r/min instead of Table 7.10's 1000) and the log keeps the overrides beside the

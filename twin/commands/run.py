@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 from twin.commands import jsonout
 from twin.commands.interrupts import held_while_building, ignored_while_closing
 from twin.errors import SimulationDiverged, TwinInputError
-from twin.outputs import check_output, part_path
+from twin.outputs import check_output, fresh_part_path, part_path
 from twin.resources import bundled_path
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -143,7 +143,7 @@ def _run(model: TwinModel, duration: float, out: Path | None, scenario: str, *,
     recorder = None
     if out is not None:
         from twin.io.sim_log import RunRecorder  # noqa: PLC0415
-        recorder = RunRecorder(part_path(out), model, overrides=overrides)
+        recorder = RunRecorder(fresh_part_path(out), model, overrides=overrides)
     try:
         with _Progress(duration, quiet=quiet) as advance:
             _, summary = simulate(model, on_sample=recorder, progress=advance,

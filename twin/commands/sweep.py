@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import glob
 import os
 import signal
 import time
@@ -23,10 +22,10 @@ from typing import TYPE_CHECKING, Any
 from twin.commands import jsonout
 from twin.errors import TwinInputError
 from twin.outputs import (
-    PART_SUFFIX,
     check_folder,
     check_output,
     make_folder,
+    remove_stale_parts,
     written_atomically,
 )
 
@@ -164,35 +163,14 @@ def _run(cases: list[Case], scenario: str, address: str | None, workers: int, *,
 
 
 def _remove_partial_log(log: Path | None) -> None:
-    """The unfinished log a stopped worker left (never a folder the user made there).
+    """The unfinished log a stopped case left (never a folder the user made there).
 
     The temporary name carries the writer's process id (:func:`twin.outputs.part_path`),
     which is the worker's, not this process's. The stopped workers have ended by now, so a
     ``LOG.<pid>.part`` of a live process is another command's (a second sweep or a ``twin
     run`` writing into the same folder) and stays."""
-    if log is None:
-        return
-    for part in log.parent.glob(f"{glob.escape(log.name)}.*{PART_SUFFIX}"):
-        pid = part.name[len(log.name) + 1:-len(PART_SUFFIX)]
-        if pid.isdigit() and _writer_gone(int(pid)) and part.is_file() \
-                and not part.is_symlink():
-            part.unlink(missing_ok=True)
-
-
-def _writer_gone(pid: int) -> bool:
-    """Whether the process that wrote a ``.part`` has no more use for it: this process (its
-    cases are stopped) or one that has ended."""
-    if pid == os.getpid():
-        return True
-    if pid <= 0:  # os.kill(0, ...) would ask about this process group
-        return False
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return True
-    except OSError:  # alive, another user's
-        return False
-    return False
+    if log is not None:
+        remove_stale_parts(log, mine_too=True)  # this process's: a serial sweep's stopped case
 
 
 def _columns(cases: list[Case], rows: list[dict[str, Any]]) -> list[str]:
