@@ -544,14 +544,15 @@ def run_dask(cases: Sequence[Case], scenario_file: str, on_result: OnResult, *,
     futures: dict[Any, Case] = {}
     sweep_id = uuid.uuid4().hex[:12]  # task keys are the scheduler's: one sweep's are its own
     try:
-        futures |= {client.submit(run_case, case, scenario_file, pure=False,
-                                  key=f"twin-sweep-{sweep_id}-case-{case.index}"): case
-                    for case in cases}
+        for case in cases:  # one by one: a Ctrl-C meanwhile cancels those already submitted
+            futures[client.submit(run_case, case, scenario_file, pure=False,
+                                  key=f"twin-sweep-{sweep_id}-case-{case.index}")] = case
         from distributed import as_completed as dask_completed  # noqa: PLC0415
         for future in dask_completed(futures):
             on_result(futures[future].index, _row_of(future, futures[future]))
     except BaseException:
-        client.cancel(list(futures))
+        # before the client closes: on a running scheduler the queued cases would still run
+        client.cancel([f for f in futures if not f.done()])
         raise
     finally:
         client.close()

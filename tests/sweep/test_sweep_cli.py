@@ -4,6 +4,7 @@ giving the same figures, a diverged case, Ctrl-C. Every case is 0.05 s of Table 
 import csv
 import json
 import multiprocessing
+import threading
 
 import pytest
 
@@ -407,3 +408,62 @@ def test_a_case_that_does_not_compile_never_calls_the_compiler(tmp_path, monkeyp
     assert _rows(out)[0]["status"] == "complete"
     assert _sweep("--set", "circuit.ls_bleed_mm=0.44", "-o", str(out), "--workers", "1",
                   "--duration-s", "0.02", "--compile", "never", "--force") == 0
+
+
+#: the cases after the first wait here until the test ends: still running or queued when the
+#: first result is in, whatever the machine's speed
+_HOLD_THE_REST = threading.Event()
+
+
+def _first_returns_the_rest_wait(case, scenario_file):
+    if case.index > 0:
+        _HOLD_THE_REST.wait(timeout=60)
+    return dict(case.values) | {"status": "complete"}
+
+
+def test_ctrl_c_on_dask_cancels_the_outstanding_futures(monkeypatch):
+    """Remote tasks went on after Ctrl-C: the futures not finished are cancelled before the
+    client closes, and the interrupt goes on (the CLI keeps the finished rows)."""
+    distributed = pytest.importorskip("distributed")
+    from twin.scenario import scenario_document
+    from twin.sweep import parse_axis, prepare_cases, run_dask
+
+    cases = prepare_cases(TABLE, scenario_document(TABLE),
+                          [parse_axis("engine.speed_rpm=1000,1100,1200,1300")], paired=False,
+                          duration=lambda sc: 0.05)
+    monkeypatch.setattr(twin.sweep, "run_case", _first_returns_the_rest_wait)
+    submitted, seen, at_close = [], [], []
+    # in this process (the patched run_case and the event are this test's); tcp on 127.0.0.1
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  protocol="tcp",
+                                  host="127.0.0.1", dashboard_address=None,
+                                  worker_dashboard_address=None) as cluster:
+        def client_recording_its_futures(address, workers):
+            client = distributed.Client(address)
+            real_submit, real_close = client.submit, client.close
+
+            def submit(*args, **kwargs):
+                submitted.append(real_submit(*args, **kwargs))
+                return submitted[-1]
+
+            def close():  # closing releases every future: read them just before
+                at_close.extend(f.status for f in submitted)
+                real_close()
+            client.submit, client.close = submit, close
+            return client, None
+
+        def ctrl_c_after_the_first(index, row):
+            seen.append(index)
+            raise KeyboardInterrupt
+
+        monkeypatch.setattr(twin.sweep, "dask_client", client_recording_its_futures)
+        try:
+            with pytest.raises(KeyboardInterrupt):
+                run_dask(cases, str(TABLE), ctrl_c_after_the_first,
+                         address=cluster.scheduler_address, workers=1)
+        finally:
+            _HOLD_THE_REST.set()
+    assert seen == [0]
+    # the finished case's result is left alone (the CLI has its row); the rest, running or
+    # queued, are cancelled before the client closes
+    assert at_close == ["finished", "cancelled", "cancelled", "cancelled"]
