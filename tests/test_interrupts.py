@@ -37,3 +37,23 @@ def test_outside_the_main_thread_the_block_runs_unchanged():
     t.start()
     t.join()
     assert seen == ["worker"]
+
+
+def test_held_until_done_holds_sigterm_too_where_python_handles_it():
+    from twin.commands.interrupts import held_until_done
+
+    def raise_interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, raise_interrupt)
+    try:
+        done = []
+        with pytest.raises(KeyboardInterrupt), held_until_done():
+            os.kill(os.getpid(), signal.SIGTERM)
+            os.kill(os.getpid(), signal.SIGINT)
+            done.append("both steps ended together")
+        assert done == ["both steps ended together"]
+        assert signal.getsignal(signal.SIGTERM) is raise_interrupt
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGTERM, previous)

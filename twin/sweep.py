@@ -35,7 +35,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from twin.commands.interrupts import held_while_building, ignored_while_closing
+from twin.commands.interrupts import held_until_done, held_while_building
 from twin.errors import SimulationDiverged, TwinInputError
 
 #: most cases a sweep may have: 10 000 cases of a 13 s duty cycle are ~12 CPU hours here;
@@ -371,9 +371,14 @@ def _worker_parts() -> dict:
     return parts
 
 
-def run_case(case: Case, scenario_file: str) -> dict[str, Any]:
+def run_case(case: Case, scenario_file: str,
+             deliver: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
     """Run one case: its row (the swept values, the summary's figures, ``status`` and
-    ``log``). A divergence or an error ends the case, not the sweep."""
+    ``log``). A divergence or an error ends the case, not the sweep.
+
+    The log is put in place and the row handed to ``deliver`` with a stop held meanwhile
+    (:func:`held_until_done`): a stop cannot leave a finished log beside a row it lost. An
+    interrupted case keeps no log (its temporary file is removed)."""
     from twin.cosim import TwinModel, simulate  # noqa: PLC0415
     from twin.scenario import parse_scenario  # noqa: PLC0415
 
@@ -391,9 +396,15 @@ def run_case(case: Case, scenario_file: str) -> dict[str, Any]:
         row["status"] = f"{DIVERGED}: {exc}"
     except Exception as exc:  # noqa: BLE001 - a case's failure is its row, not the sweep's
         row["status"] = f"{ERROR}: {_problem(exc)}"
-    finally:
+    except BaseException:  # a stop outside the simulation's steps: no row, so no log
+        if recorder is not None:
+            _discard_log(recorder, case)
+        raise
+    with _interruptible(held_until_done):
         if recorder is not None:
             _put_log(recorder, case, row)
+        if deliver is not None:
+            deliver(row)
     return row
 
 
@@ -444,22 +455,37 @@ def _toml(value: Any) -> str:
 def _put_log(recorder: Any, case: Case, row: dict[str, Any]) -> None:
     """Close the log with the case's status and give it its name (``row["log"]``); a log
     that cannot be written, or one that appeared at its name meanwhile (without --force:
-    kept, the case's log beside it), makes the case an error."""
+    kept, the case's log beside it), makes the case an error. An interrupted case's log is
+    removed: its row has no figures, and an earlier log at its name (--force) stays."""
     from twin.outputs import OutputAppeared, part_path, put_in_place  # noqa: PLC0415
 
+    if row.get("status") == INTERRUPTED:
+        _discard_log(recorder, case)
+        return
     log = case.log
-    with _interruptible(ignored_while_closing):
-        try:
-            recorder.close(row.get("status", INTERRUPTED))
-            put_in_place(part_path(log), log, replace=case.replace_log)
-            row["log"] = str(log)
-        except OutputAppeared as exc:
-            row["status"] = f"{ERROR}: log {exc.one_line()}"
-            row["log"] = str(exc.kept)
-        except TwinInputError as exc:
-            row["status"] = f"{ERROR}: log {exc.one_line()}"
-        except OSError as exc:
-            row["status"] = f"{ERROR}: log {log}: {exc.strerror or exc}"
+    try:
+        recorder.close(row["status"])
+        put_in_place(part_path(log), log, replace=case.replace_log)
+        row["log"] = str(log)
+    except OutputAppeared as exc:
+        row["status"] = f"{ERROR}: log {exc.one_line()}"
+        row["log"] = str(exc.kept)
+    except TwinInputError as exc:
+        row["status"] = f"{ERROR}: log {exc.one_line()}"
+    except OSError as exc:
+        row["status"] = f"{ERROR}: log {log}: {exc.strerror or exc}"
+
+
+def _discard_log(recorder: Any, case: Case) -> None:
+    """Close an unfinished case's log and remove it (a stop: its row is ``interrupted``)."""
+    from twin.outputs import part_path  # noqa: PLC0415
+
+    part = part_path(case.log)
+    try:
+        recorder.close(INTERRUPTED)
+    finally:
+        if part.is_file() and not part.is_symlink():
+            part.unlink(missing_ok=True)
 
 
 def _interruptible(guard: Callable[[], AbstractContextManager]) -> AbstractContextManager:
@@ -491,13 +517,17 @@ OnResult = Callable[[int, dict[str, Any]], None]
 def run_serial(cases: Sequence[Case], scenario_file: str, on_result: OnResult) -> None:
     """Every case in this process, one after the other (KeyboardInterrupt stops it)."""
     for case in cases:
-        row = run_case(case, scenario_file)
+        row = run_case(case, scenario_file, deliver=lambda row, case=case: on_result(
+            case.index, _delivered(case, row)))
         if row.get("status") == INTERRUPTED:  # simulate() ends a run at Ctrl-C: stop here
-            # the figures of a part of a run are not the case's: keep its values and log
-            on_result(case.index, dict(case.values) | {"status": INTERRUPTED}
-                      | ({"log": row["log"]} if "log" in row else {}))
             raise KeyboardInterrupt
-        on_result(case.index, row)
+
+
+def _delivered(case: Case, row: dict[str, Any]) -> dict[str, Any]:
+    """The row as the table has it: the figures of a part of a run are not the case's."""
+    if row.get("status") == INTERRUPTED:
+        return dict(case.values) | {"status": INTERRUPTED}
+    return row
 
 
 def run_process_pool(cases: Sequence[Case], scenario_file: str, on_result: OnResult, *,

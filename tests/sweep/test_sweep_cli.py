@@ -198,10 +198,10 @@ def test_an_existing_table_or_log_needs_force(tmp_path, capsys):
 def test_ctrl_c_keeps_the_finished_cases_and_marks_the_rest(tmp_path, capsys, monkeypatch):
     real = twin.sweep.run_case
 
-    def stopped_at_the_second(case, scenario_file):
+    def stopped_at_the_second(case, scenario_file, deliver=None):
         if case.index == 1:
             raise KeyboardInterrupt  # what Ctrl-C does in the middle of a case
-        return real(case, scenario_file)
+        return real(case, scenario_file, deliver)
 
     monkeypatch.setattr(twin.sweep, "run_case", stopped_at_the_second)
     out = tmp_path / "sweep.csv"
@@ -467,3 +467,57 @@ def test_ctrl_c_on_dask_cancels_the_outstanding_futures(monkeypatch):
     # the finished case's result is left alone (the CLI has its row); the rest, running or
     # queued, are cancelled before the client closes
     assert at_close == ["finished", "cancelled", "cancelled", "cancelled"]
+
+
+@pytest.mark.parametrize("stop", ["SIGINT", "SIGTERM"])
+def test_a_stop_just_after_a_case_log_is_put_in_place_keeps_the_finished_row(
+        tmp_path, capsys, monkeypatch, stop):
+    """Ctrl-C (or SIGTERM) in the instant a case ends: its complete log stood beside an
+    ``interrupted`` row (SIGTERM), or the Ctrl-C was lost and the sweep went on (SIGINT).
+    Now the row and the log agree, and the sweep stops after that case."""
+    import os
+    import signal
+
+    import twin.outputs
+    from twin.io.reader import RunLog
+
+    real = twin.outputs.put_in_place
+
+    def put_then_stopped(part, out, *, replace):
+        real(part, out, replace=replace)
+        if out.suffix == ".mcap":  # a case's log, not the table
+            os.kill(os.getpid(), getattr(signal, stop))
+
+    monkeypatch.setattr(twin.outputs, "put_in_place", put_then_stopped)
+    out, logs = tmp_path / "sweep.csv", tmp_path / "logs"
+    assert _sweep("--set", "engine.speed_rpm=1000,1200", "-o", str(out), "--workers", "1",
+                  "--logs", str(logs)) == 130
+    rows = _rows(out)
+    assert [r["status"] for r in rows] == ["complete", "interrupted"]
+    assert RunLog.open(rows[0]["log"]).run_end["status"] == "complete"
+    assert rows[1]["log"] == ""
+    assert sorted(p.name for p in logs.iterdir()) == ["case-0_engine.speed_rpm=1000.mcap"]
+
+
+def test_a_case_interrupted_mid_run_keeps_no_log(tmp_path, monkeypatch):
+    """Its row has no figures, so no final log either (its temporary file is removed)."""
+    import twin.cosim
+
+    real = twin.cosim.simulate
+
+    def ctrl_c_at_the_tenth_sample(model, *, on_sample=None, **kwargs):
+        samples = []
+
+        def sample(state):
+            samples.append(state.t)
+            if len(samples) == 10:
+                raise KeyboardInterrupt  # what Ctrl-C does inside a step
+            on_sample(state)
+        return real(model, on_sample=sample, **kwargs)
+
+    monkeypatch.setattr(twin.cosim, "simulate", ctrl_c_at_the_tenth_sample)
+    out, logs = tmp_path / "sweep.csv", tmp_path / "logs"
+    assert _sweep("--set", "engine.speed_rpm=1000,1200", "-o", str(out), "--workers", "1",
+                  "--logs", str(logs)) == 130
+    assert [(r["status"], r["log"]) for r in _rows(out)] == [("interrupted", "")] * 2
+    assert list(logs.iterdir()) == []

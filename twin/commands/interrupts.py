@@ -35,6 +35,28 @@ def held_while_building() -> Iterator[None]:
 
 
 @contextmanager
+def held_until_done() -> Iterator[None]:
+    """Hold SIGINT, and SIGTERM where a Python handler takes it (the commands turn it into
+    KeyboardInterrupt), inside the block; one that came is raised after it (main thread
+    only, as above). For steps that must end together: a sweep case's log put in place and
+    its row handed over, so that a stop cannot leave one without the other."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    held = [sig for sig in (signal.SIGINT, signal.SIGTERM) if callable(signal.getsignal(sig))]
+    previous = {sig: signal.signal(sig, lambda signum, frame: caught.append(signum))
+                for sig in held}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if caught:
+        raise KeyboardInterrupt
+
+
+@contextmanager
 def ignored_while_closing() -> Iterator[None]:
     """Ignore SIGINT inside the block: a second Ctrl-C while a log is closed and renamed
     would leave it without its summary and footer (main thread only, as above)."""
