@@ -35,7 +35,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from twin.commands.interrupts import held_while_building, ignored_while_closing
+from twin.commands.interrupts import held_until_done, held_while_building
 from twin.errors import SimulationDiverged, TwinInputError
 
 #: most cases a sweep may have: 10 000 cases of a 13 s duty cycle are ~12 CPU hours here;
@@ -374,9 +374,14 @@ def _worker_parts() -> dict:
     return parts
 
 
-def run_case(case: Case, scenario_file: str) -> dict[str, Any]:
+def run_case(case: Case, scenario_file: str,
+             deliver: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
     """Run one case: its row (the swept values, the summary's figures, ``status`` and
-    ``log``). A divergence or an error ends the case, not the sweep."""
+    ``log``). A divergence or an error ends the case, not the sweep.
+
+    The log is put in place and the row handed to ``deliver`` with a stop held meanwhile
+    (:func:`held_until_done`): a stop cannot leave a finished log beside a row it lost. An
+    interrupted case keeps no log (its temporary file is removed)."""
     from twin.cosim import TwinModel, simulate  # noqa: PLC0415
     from twin.scenario import parse_scenario  # noqa: PLC0415
 
@@ -394,9 +399,15 @@ def run_case(case: Case, scenario_file: str) -> dict[str, Any]:
         row["status"] = f"{DIVERGED}: {exc}"
     except Exception as exc:  # noqa: BLE001 - a case's failure is its row, not the sweep's
         row["status"] = f"{ERROR}: {_problem(exc)}"
-    finally:
+    except BaseException:  # a stop outside the simulation's steps: no row, so no log
+        if recorder is not None:
+            _discard_log(recorder, case)
+        raise
+    with _interruptible(held_until_done):
         if recorder is not None:
             _put_log(recorder, case, row)
+        if deliver is not None:
+            deliver(row)
     return row
 
 
@@ -410,21 +421,33 @@ def _problem(exc: Exception) -> str:
 
 
 def _recorder(case: Case, model: Any) -> Any:
-    """The case's log writer (None without --logs), writing under the temporary name."""
+    """The case's log writer (None without --logs), writing under the temporary name; its
+    values are recorded as ``twin run --set`` records its overrides."""
     if case.log is None:
         return None
     from twin.io.sim_log import RunRecorder  # noqa: PLC0415
-    from twin.outputs import part_path  # noqa: PLC0415
+    from twin.outputs import fresh_part_path  # noqa: PLC0415
 
-    values = "\n".join(f"{k} = {_toml(v)}" for k, v in case.values.items()) + "\n"
-    return RunRecorder(part_path(case.log), model,
-                       extra_metadata={"sweep_case": case.index, "sweep_values": case.label()},
-                       extra_attachments={"sweep_case.toml": ("application/toml",
-                                                              values.encode())})
+    return RunRecorder(fresh_part_path(case.log), model, extra_metadata={"sweep_case": case.index},
+                       overrides=case.texts)
+
+
+def override_texts(values: Mapping[str, Any]) -> dict[str, str]:
+    """Override values (field path -> value, as ``twin.api.run`` takes them) as a ``--set``
+    would type them: each text reads back as its value (:func:`parse_axis`)."""
+    return {key: _typed(value) for key, value in values.items()}
+
+
+def _typed(value: Any) -> str:
+    """A string as a bare word when it reads back as itself (clay, not "clay"), else TOML."""
+    value = _plain(value)
+    if isinstance(value, str) and _BARE_WORD.match(value) and _scalar(value, "") == value:
+        return value
+    return _toml(value)
 
 
 def _toml(value: Any) -> str:
-    """A scalar as TOML (the case's values, as dotted keys over the scenario's tables)."""
+    """A scalar as TOML."""
     import json  # noqa: PLC0415
 
     if isinstance(value, bool):
@@ -435,22 +458,37 @@ def _toml(value: Any) -> str:
 def _put_log(recorder: Any, case: Case, row: dict[str, Any]) -> None:
     """Close the log with the case's status and give it its name (``row["log"]``); a log
     that cannot be written, or one that appeared at its name meanwhile (without --force:
-    kept, the case's log beside it), makes the case an error."""
+    kept, the case's log beside it), makes the case an error. An interrupted case's log is
+    removed: its row has no figures, and an earlier log at its name (--force) stays."""
     from twin.outputs import OutputAppeared, part_path, put_in_place  # noqa: PLC0415
 
+    if row.get("status") == INTERRUPTED:
+        _discard_log(recorder, case)
+        return
     log = case.log
-    with _interruptible(ignored_while_closing):
-        try:
-            recorder.close(row.get("status", INTERRUPTED))
-            put_in_place(part_path(log), log, replace=case.replace_log)
-            row["log"] = str(log)
-        except OutputAppeared as exc:
-            row["status"] = f"{ERROR}: log {exc.one_line()}"
-            row["log"] = str(exc.kept)
-        except TwinInputError as exc:
-            row["status"] = f"{ERROR}: log {exc.one_line()}"
-        except OSError as exc:
-            row["status"] = f"{ERROR}: log {log}: {exc.strerror or exc}"
+    try:
+        recorder.close(row["status"])
+        put_in_place(part_path(log), log, replace=case.replace_log)
+        row["log"] = str(log)
+    except OutputAppeared as exc:
+        row["status"] = f"{ERROR}: log {exc.one_line()}"
+        row["log"] = str(exc.kept)
+    except TwinInputError as exc:
+        row["status"] = f"{ERROR}: log {exc.one_line()}"
+    except OSError as exc:
+        row["status"] = f"{ERROR}: log {log}: {exc.strerror or exc}"
+
+
+def _discard_log(recorder: Any, case: Case) -> None:
+    """Close an unfinished case's log and remove it (a stop: its row is ``interrupted``)."""
+    from twin.outputs import part_path  # noqa: PLC0415
+
+    part = part_path(case.log)
+    try:
+        recorder.close(INTERRUPTED)
+    finally:
+        if part.is_file() and not part.is_symlink():
+            part.unlink(missing_ok=True)
 
 
 def _interruptible(guard: Callable[[], AbstractContextManager]) -> AbstractContextManager:
@@ -482,13 +520,17 @@ OnResult = Callable[[int, dict[str, Any]], None]
 def run_serial(cases: Sequence[Case], scenario_file: str, on_result: OnResult) -> None:
     """Every case in this process, one after the other (KeyboardInterrupt stops it)."""
     for case in cases:
-        row = run_case(case, scenario_file)
+        row = run_case(case, scenario_file, deliver=lambda row, case=case: on_result(
+            case.index, _delivered(case, row)))
         if row.get("status") == INTERRUPTED:  # simulate() ends a run at Ctrl-C: stop here
-            # the figures of a part of a run are not the case's: keep its values and log
-            on_result(case.index, dict(case.values) | {"status": INTERRUPTED}
-                      | ({"log": row["log"]} if "log" in row else {}))
             raise KeyboardInterrupt
-        on_result(case.index, row)
+
+
+def _delivered(case: Case, row: dict[str, Any]) -> dict[str, Any]:
+    """The row as the table has it: the figures of a part of a run are not the case's."""
+    if row.get("status") == INTERRUPTED:
+        return dict(case.values) | {"status": INTERRUPTED}
+    return row
 
 
 def run_process_pool(cases: Sequence[Case], scenario_file: str, on_result: OnResult, *,
@@ -535,14 +577,15 @@ def run_dask(cases: Sequence[Case], scenario_file: str, on_result: OnResult, *,
     futures: dict[Any, Case] = {}
     sweep_id = uuid.uuid4().hex[:12]  # task keys are the scheduler's: one sweep's are its own
     try:
-        futures |= {client.submit(run_case, case, scenario_file, pure=False,
-                                  key=f"twin-sweep-{sweep_id}-case-{case.index}"): case
-                    for case in cases}
+        for case in cases:  # one by one: a Ctrl-C meanwhile cancels those already submitted
+            futures[client.submit(run_case, case, scenario_file, pure=False,
+                                  key=f"twin-sweep-{sweep_id}-case-{case.index}")] = case
         from distributed import as_completed as dask_completed  # noqa: PLC0415
         for future in dask_completed(futures):
             on_result(futures[future].index, _row_of(future, futures[future]))
     except BaseException:
-        client.cancel(list(futures))
+        # before the client closes: on a running scheduler the queued cases would still run
+        client.cancel([f for f in futures if not f.done()])
         raise
     finally:
         client.close()

@@ -4,6 +4,7 @@ giving the same figures, a diverged case, Ctrl-C. Every case is 0.05 s of Table 
 import csv
 import json
 import multiprocessing
+import threading
 
 import pytest
 
@@ -115,12 +116,15 @@ def test_a_diverged_case_is_recorded_and_the_sweep_goes_on(tmp_path, capsys):
     for row in rows:
         log = RunLog.open(row["log"])
         assert log.run_end["status"] == row["status"]
-        assert "sweep_case.toml" in log.attachments and "scenario.toml" in log.attachments
+        assert "overrides.txt" in log.attachments and "scenario.toml" in log.attachments
     assert sorted(p.name for p in logs.iterdir()) == [
         "case-0_run.divergence_pressure_bar=50.mcap",
         "case-1_run.divergence_pressure_bar=600.mcap"]
-    assert RunLog.open(rows[1]["log"]).attachments["sweep_case.toml"].data == \
-        b"run.divergence_pressure_bar = 600\n"
+    # recorded as twin run --set records its overrides
+    case_1 = RunLog.open(rows[1]["log"])
+    assert case_1.attachments["overrides.txt"].data == b"--set run.divergence_pressure_bar=600\n"
+    assert case_1.metadata["overrides"] == "run.divergence_pressure_bar=600"
+    assert case_1.metadata["sweep_case"] == "1"
 
 
 @pytest.mark.parametrize("sets,field", [
@@ -194,10 +198,10 @@ def test_an_existing_table_or_log_needs_force(tmp_path, capsys):
 def test_ctrl_c_keeps_the_finished_cases_and_marks_the_rest(tmp_path, capsys, monkeypatch):
     real = twin.sweep.run_case
 
-    def stopped_at_the_second(case, scenario_file):
+    def stopped_at_the_second(case, scenario_file, deliver=None):
         if case.index == 1:
             raise KeyboardInterrupt  # what Ctrl-C does in the middle of a case
-        return real(case, scenario_file)
+        return real(case, scenario_file, deliver)
 
     monkeypatch.setattr(twin.sweep, "run_case", stopped_at_the_second)
     out = tmp_path / "sweep.csv"
@@ -404,3 +408,116 @@ def test_a_case_that_does_not_compile_never_calls_the_compiler(tmp_path, monkeyp
     assert _rows(out)[0]["status"] == "complete"
     assert _sweep("--set", "circuit.ls_bleed_mm=0.44", "-o", str(out), "--workers", "1",
                   "--duration-s", "0.02", "--compile", "never", "--force") == 0
+
+
+#: the cases after the first wait here until the test ends: still running or queued when the
+#: first result is in, whatever the machine's speed
+_HOLD_THE_REST = threading.Event()
+
+
+def _first_returns_the_rest_wait(case, scenario_file):
+    if case.index > 0:
+        _HOLD_THE_REST.wait(timeout=60)
+    return dict(case.values) | {"status": "complete"}
+
+
+def test_ctrl_c_on_dask_cancels_the_outstanding_futures(monkeypatch):
+    """Remote tasks went on after Ctrl-C: the futures not finished are cancelled before the
+    client closes, and the interrupt goes on (the CLI keeps the finished rows)."""
+    distributed = pytest.importorskip("distributed")
+    from twin.scenario import scenario_document
+    from twin.sweep import parse_axis, prepare_cases, run_dask
+
+    cases = prepare_cases(TABLE, scenario_document(TABLE),
+                          [parse_axis("engine.speed_rpm=1000,1100,1200,1300")], paired=False,
+                          duration=lambda sc: 0.05)
+    monkeypatch.setattr(twin.sweep, "run_case", _first_returns_the_rest_wait)
+    submitted, seen, at_close = [], [], []
+    # in this process (the patched run_case and the event are this test's); tcp on 127.0.0.1
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  protocol="tcp",
+                                  host="127.0.0.1", dashboard_address=None,
+                                  worker_dashboard_address=None) as cluster:
+        def client_recording_its_futures(address, workers):
+            client = distributed.Client(address)
+            real_submit, real_close = client.submit, client.close
+
+            def submit(*args, **kwargs):
+                submitted.append(real_submit(*args, **kwargs))
+                return submitted[-1]
+
+            def close():  # closing releases every future: read them just before
+                at_close.extend(f.status for f in submitted)
+                real_close()
+            client.submit, client.close = submit, close
+            return client, None
+
+        def ctrl_c_after_the_first(index, row):
+            seen.append(index)
+            raise KeyboardInterrupt
+
+        monkeypatch.setattr(twin.sweep, "dask_client", client_recording_its_futures)
+        try:
+            with pytest.raises(KeyboardInterrupt):
+                run_dask(cases, str(TABLE), ctrl_c_after_the_first,
+                         address=cluster.scheduler_address, workers=1)
+        finally:
+            _HOLD_THE_REST.set()
+    assert seen == [0]
+    # the finished case's result is left alone (the CLI has its row); the rest, running or
+    # queued, are cancelled before the client closes
+    assert at_close == ["finished", "cancelled", "cancelled", "cancelled"]
+
+
+@pytest.mark.parametrize("stop", ["SIGINT", "SIGTERM"])
+def test_a_stop_just_after_a_case_log_is_put_in_place_keeps_the_finished_row(
+        tmp_path, capsys, monkeypatch, stop):
+    """Ctrl-C (or SIGTERM) in the instant a case ends: its complete log stood beside an
+    ``interrupted`` row (SIGTERM), or the Ctrl-C was lost and the sweep went on (SIGINT).
+    Now the row and the log agree, and the sweep stops after that case."""
+    import os
+    import signal
+
+    import twin.outputs
+    from twin.io.reader import RunLog
+
+    real = twin.outputs.put_in_place
+
+    def put_then_stopped(part, out, *, replace):
+        real(part, out, replace=replace)
+        if out.suffix == ".mcap":  # a case's log, not the table
+            os.kill(os.getpid(), getattr(signal, stop))
+
+    monkeypatch.setattr(twin.outputs, "put_in_place", put_then_stopped)
+    out, logs = tmp_path / "sweep.csv", tmp_path / "logs"
+    assert _sweep("--set", "engine.speed_rpm=1000,1200", "-o", str(out), "--workers", "1",
+                  "--logs", str(logs)) == 130
+    rows = _rows(out)
+    assert [r["status"] for r in rows] == ["complete", "interrupted"]
+    assert RunLog.open(rows[0]["log"]).run_end["status"] == "complete"
+    assert rows[1]["log"] == ""
+    assert sorted(p.name for p in logs.iterdir()) == ["case-0_engine.speed_rpm=1000.mcap"]
+
+
+def test_a_case_interrupted_mid_run_keeps_no_log(tmp_path, monkeypatch):
+    """Its row has no figures, so no final log either (its temporary file is removed)."""
+    import twin.cosim
+
+    real = twin.cosim.simulate
+
+    def ctrl_c_at_the_tenth_sample(model, *, on_sample=None, **kwargs):
+        samples = []
+
+        def sample(state):
+            samples.append(state.t)
+            if len(samples) == 10:
+                raise KeyboardInterrupt  # what Ctrl-C does inside a step
+            on_sample(state)
+        return real(model, on_sample=sample, **kwargs)
+
+    monkeypatch.setattr(twin.cosim, "simulate", ctrl_c_at_the_tenth_sample)
+    out, logs = tmp_path / "sweep.csv", tmp_path / "logs"
+    assert _sweep("--set", "engine.speed_rpm=1000,1200", "-o", str(out), "--workers", "1",
+                  "--logs", str(logs)) == 130
+    assert [(r["status"], r["log"]) for r in _rows(out)] == [("interrupted", "")] * 2
+    assert list(logs.iterdir()) == []
