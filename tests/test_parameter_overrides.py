@@ -89,14 +89,20 @@ def test_a_bad_pump_override_is_one_line_naming_the_field(entries, field, says):
     assert "\n" not in err.value.one_line()
 
 
-def test_the_displacement_is_pointed_to_its_own_scenario_field():
+@pytest.mark.parametrize(("section", "key", "own_field"), [
+    ("pump_overrides", "pump.displacement", "circuit.pump_displacement_cm3_r"),
+    ("valve_overrides", "ls_line.bleed_diameter", "circuit.ls_bleed_mm"),
+])
+def test_a_value_with_its_own_scenario_field_is_pointed_there(section, key, own_field):
+    """The circuit sets these from their scenario fields: an override would be lost."""
     doc = tomllib.loads(TABLE.read_text())
-    doc["circuit"] = {"pump_overrides": {"pump": {"displacement": "60 cm3/r"}}}
+    group, name = key.split(".")
+    doc["circuit"] = {section: {group: {name: "60 cm3/r"}}}
     with pytest.raises(TwinInputError) as err:
         parse_scenario(doc, "mine.toml")
-    assert err.value.field == "circuit.pump_overrides.pump.displacement"
+    assert err.value.field == f"circuit.{section}.{key}"
     assert err.value.problem == "is set elsewhere"
-    assert err.value.expected == "circuit.pump_displacement_cm3_r"
+    assert err.value.expected == own_field
 
 
 def test_a_table_cannot_be_given_as_one_value():

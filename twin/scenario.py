@@ -302,6 +302,9 @@ def _expected(err: dict[str, Any]) -> str:
 
 #: pump file keys a scenario sets through its own fields, not ``pump_overrides``
 _PUMP_KEYS_SET_ELSEWHERE = {"pump.displacement": "circuit.pump_displacement_cm3_r"}
+#: valve file keys a scenario sets through its own fields (the machine circuit always sets
+#: the LS drain from circuit.ls_bleed_mm, so an override of it would be silently lost)
+_VALVE_KEYS_SET_ELSEWHERE = {"ls_line.bleed_diameter": "circuit.ls_bleed_mm"}
 
 
 @dataclass(frozen=True)
@@ -325,7 +328,7 @@ def parameter_overrides(sc: Scenario | None, scenario_file: str | None = None
         parse_overrides(c.pump_overrides, PUMP_SCHEMA, file=file,
                         field="circuit.pump_overrides", refused=_PUMP_KEYS_SET_ELSEWHERE),
         parse_overrides(c.valve_overrides, VALVE_SCHEMA, file=file,
-                        field="circuit.valve_overrides"))
+                        field="circuit.valve_overrides", refused=_VALVE_KEYS_SET_ELSEWHERE))
 
 
 def parse_scenario(doc: dict[str, Any], file: str = "<scenario>") -> Scenario:
