@@ -281,8 +281,8 @@ def load_params(path: str | Path, schema: Mapping[str, Spec], name: str = "") ->
 OVERRIDE_FORM = '"VALUE UNIT" such as "-0.2 mm", or { value = ..., unit = "..." }'
 
 
-def parse_overrides(entries: Mapping[str, Any], schema: Mapping[str, Spec], *, file: str,
-                    field: str, refused: Mapping[str, str] | None = None
+def parse_overrides(entries: Mapping[str, Any], schema: Mapping[str, Spec], *,
+                    file: str | None, field: str, refused: Mapping[str, str] | None = None
                     ) -> dict[str, tuple[Any, str]]:
     """Parameter values that replace those of a parameter file, as a scenario gives them.
 
@@ -292,10 +292,11 @@ def parse_overrides(entries: Mapping[str, Any], schema: Mapping[str, Spec], *, f
     ``y_unit`` for a table; ``source`` optional). Checked against ``schema`` like the file
     itself (unit, sign, range, monotone table). ``refused``: keys that must be set elsewhere,
     with where. Returns key -> (SI value, source); the source names ``file`` and ``field``.
-    Errors are one :class:`TwinInputError` naming ``file`` and ``field.<key>``."""
+    Errors are one :class:`TwinInputError` naming ``file`` and ``field.<key>`` (``file``
+    None and ``field`` "": values from a command line, named by their key alone)."""
     out: dict[str, tuple[Any, str]] = {}
     for key, node in _flatten(entries).items():
-        name = f"{field}.{key}"
+        name = f"{field}.{key}" if field else key
         spec = schema.get(key)
         if spec is None:
             raise TwinInputError(f"unknown parameter {key!r}", file=file, field=name,
@@ -303,9 +304,9 @@ def parse_overrides(entries: Mapping[str, Any], schema: Mapping[str, Spec], *, f
         if refused and key in refused:
             raise TwinInputError("is set elsewhere", file=file, field=name,
                                  expected=refused[key])
-        source = f"override: {field}.{key} of {Path(file).name}"
-        value, given = _parse_one(name, _override_node(node, spec, name, file, source), spec,
-                                  file)
+        source = f"override: {name}" + (f" of {Path(file).name}" if file else "")
+        value, given = _parse_one(name, _override_node(node, spec, name, file or "", source),
+                                  spec, file or "")
         out[key] = (value, source if given == source else f"{given} ({source})")
     return out
 

@@ -189,8 +189,9 @@ def test_notch_flow_force_would_close_the_compensator(monkeypatch):
     from twin.bench import valve_rigs
     from twin.hydraulics.valve import load_dpx100
 
-    def with_notch_force(params_file=None):
-        return dataclasses.replace(load_dpx100(params_file), comp_jet_angle=math.radians(69))
+    def with_notch_force(params_file=None, values=None):
+        return dataclasses.replace(load_dpx100(params_file, values),
+                                   comp_jet_angle=math.radians(69))
 
     monkeypatch.setattr(valve_rigs, "load_dpx100", with_notch_force)
     valve_rigs._circuit.cache_clear()  # rigs keep their circuits: build this one anew

@@ -24,6 +24,7 @@ import casadi as ca
 import numpy as np
 
 from twin.bench.integrate import OdeModel, Trajectory, integrate
+from twin.bench.parameters import ParamSets, rig_pump
 from twin.bench.registry import rig
 from twin.errors import TwinInputError
 from twin.fluid import Oil, load_oil
@@ -32,7 +33,6 @@ from twin.hydraulics.compensators import FlowCompensator, crack_margin
 from twin.hydraulics.pump import (
     MVP60,
     PumpParams,
-    load_pump,
     regulated_point,
     standby_floor,
 )
@@ -67,8 +67,8 @@ def _oil() -> Oil:
     return load_oil()
 
 
-def _pump_params(params_file: str | None) -> PumpParams:
-    return load_pump(params_file)
+def _pump_params(params_file: str | None, param_sets: ParamSets = ()) -> PumpParams:
+    return rig_pump(params_file, param_sets)
 
 
 # ---------------------------------------------------------------------------------------
@@ -158,16 +158,23 @@ def _fc_initial(fc: FlowCompensator, oil: Oil, q_in: float, x0: float, p_u: floa
     return np.array([p_u + dp, p_u, x0, 0.0, p_u, 0.0, math.log(area)])
 
 
+#: the FC manifold rigs set the spring screw R as on the bench of §6.3.2 (20 bar crack)
+BENCH_SETTING_R = {"fc.preload_shift": "the bench setting R of §6.3.2, which this rig sets "
+                                       "(0 mm); another spring: --params FILE"}
+
+
 @rig("fc-steady", "flow compensator on the manifold of §6.3 held at a spool position "
      "(Tables 7.2/7.3): pressure drop and intermediate flow",
      params={"q-in-lpm": (float, 10.0, "inlet flow, l/min", (0.1, 100.0)),
              "x-mm": (float, 4.2, "spool position to hold, mm (3.9-4.7)", (0.0, 4.8)),
-             "t-end-s": (float, 3.0, "simulated time, s", (0.5, 600.0))})
+             "t-end-s": (float, 3.0, "simulated time, s", (0.5, 600.0))},
+     fixed=BENCH_SETTING_R)
 def fc_steady(q_in_lpm: float = 10.0, x_mm: float = 4.2, t_end_s: float = 3.0,
-              params_file: str | None = None) -> RigResult:
+              params_file: str | None = None,
+              param_sets: ParamSets = ()) -> RigResult:
     """Steady test of the FC (§6.3.3, Fig. 7.1): the load throttle is trimmed until the
     spool rests at ``x_mm``; returns ``dp_bar`` (P - LS) and ``q_out_lpm`` (line I)."""
-    params = _pump_params(params_file).replace(fc__preload_shift=0.0)  # bench setting R
+    params = _pump_params(params_file, param_sets).replace(fc__preload_shift=0.0)  # bench setting R
     fc, oil, bench = params.fc, _oil(), BENCH
     q_in = q_in_lpm * LPM
     model = _fc_manifold_model(fc, oil, q_in, bench, x_mm * MM)
@@ -218,16 +225,18 @@ def _check_step_fits(t_step: float, t_hold: float, rise: float, t_end: float) ->
              "t-hold-s": (float, 4.0, "duration of the high load, s", (0.01, 600.0)),
              "rise-ms": (float, 200.0, "rise and fall time of the bench relief, ms",
                          (1.0, 10000.0)),
-             "t-end-s": (float, 9.0, "simulated time, s", (0.5, 600.0))})
+             "t-end-s": (float, 9.0, "simulated time, s", (0.5, 600.0))},
+     fixed=BENCH_SETTING_R)
 def fc_step(load_bar: float = 120.0, q_in_lpm: float = 10.0, base_bar: float = 30.0,
             t_step_s: float = 2.0, t_hold_s: float = 4.0, rise_ms: float = 200.0,
-            t_end_s: float = 9.0, params_file: str | None = None) -> RigResult:
+            t_end_s: float = 9.0, params_file: str | None = None,
+            param_sets: ParamSets = ()) -> RigResult:
     """Load pulse on line U (the bench relief downstream of the load throttle, §6.3.4):
     the spool first closes the intermediate edge, then P catches up and the spool
     returns to the critical opening; on the way down it opens wider (Fig. 7.6)."""
     rise = rise_ms * 1e-3
     _check_step_fits(t_step_s, t_hold_s, rise, t_end_s)
-    params = _pump_params(params_file).replace(fc__preload_shift=0.0)
+    params = _pump_params(params_file, param_sets).replace(fc__preload_shift=0.0)
     fc, oil, bench = params.fc, _oil(), BENCH
     q_in = q_in_lpm * LPM
 
@@ -299,13 +308,14 @@ def pump_with_outlet_node(pump: MVP60, x_pump: ca.SX, p_s: ca.SX, u_rest: list,
              "threshold-deg": (float, 0.25, "swash drop that marks the start, deg",
                                (0.01, 10.0))})
 def pump_destroke(speed_rpm: float = 1000.0, p_s_bar: float = 135.0, ramp_bar_s: float = 40.0,
-                  threshold_deg: float = 0.25, params_file: str | None = None) -> RigResult:
+                  threshold_deg: float = 0.25, params_file: str | None = None,
+                  param_sets: ParamSets = ()) -> RigResult:
     """Second/third test configuration of §6.4.1: both compensators replaced by a manifold,
     the control chamber supplied through a 1.5 mm feed from a ramped pressure and bled to
     tank by the 1 mm restrictor; the outlet held at ``p_s`` by the bench relief. The
     result is ``p_act_bar``: the peak control pressure reached before the swash has left
     21 deg by ``threshold_deg`` (the value read at the moment the plate starts to move)."""
-    params, oil, bench = _pump_params(params_file), _oil(), BENCH
+    params, oil, bench = _pump_params(params_file, param_sets), _oil(), BENCH
     pump = MVP60(params, oil, regulator="none")
     sw = params.swash
     p_s = p_s_bar * BAR
@@ -411,14 +421,15 @@ def _edge_delays(t, cmd, y, freq, rising: bool, n_last: int = 2) -> float:
              "periods": (int, 4, "switching periods simulated", (2, 200))})
 def pump_frequency(mode: str = "destroke", freq_hz: float = 1.0, speed_rpm: float = 1000.0,
                    load_bar: float = 100.0, periods: int = 4,
-                   params_file: str | None = None) -> RigResult:
+                   params_file: str | None = None,
+                   param_sets: ParamSets = ()) -> RigResult:
     """The frequency rig of §6.4.3 with the full pump (FC + PC): ``amplitude_ratio`` =
     swash swing / 21 deg over the last period; ``delay_ms`` from the command edge of
     ``mode`` to the swash crossing the middle of its swing; ``phase_deg = -360 F delay``."""
     if mode not in ("destroke", "stroke"):
         raise TwinInputError(f"unknown mode {mode!r}", field="--mode",
                              expected="destroke or stroke")
-    params, oil, bench = _pump_params(params_file), _oil(), BENCH
+    params, oil, bench = _pump_params(params_file, param_sets), _oil(), BENCH
     pump = MVP60(params, oil)
     speed = speed_rpm * RPM
     a_dcv = c.orifice_area_circle(bench.dcv_diameter)
@@ -514,12 +525,13 @@ def standby_run(params: PumpParams, oil: Oil, speed: float, t_end: float,
              "p-ls-bar": (float, 100.0, "LS pressure of the regulating point compared, bar",
                           (0.0, 230.0))})
 def pump_standby(speed_rpm: float = 1000.0, t_end_s: float = 8.0, p_ls_bar: float = 100.0,
-                 params_file: str | None = None) -> RigResult:
+                 params_file: str | None = None,
+                 param_sets: ParamSets = ()) -> RigResult:
     """``standby_bar``: mean outlet pressure over the last second of the run (``_ptp`` its
     swing); ``standby_static_bar``: the same from :func:`regulated_point` (rates zero);
     ``floor_bar``: :func:`standby_floor`, below which no FC setting can go;
     ``margin_at_load_bar``: P - LS while regulating at ``p_ls_bar``."""
-    params, oil = _pump_params(params_file), _oil()
+    params, oil = _pump_params(params_file, param_sets), _oil()
     speed = speed_rpm * RPM
     traj = standby_run(params, oil, speed, t_end_s)
     last = traj.t >= t_end_s - 1.0

@@ -25,7 +25,7 @@ import argparse
 import importlib
 import inspect
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -47,12 +47,18 @@ class RigSpec:
     help: str
     func: Callable[..., RigResult]
     params: dict[str, ParamDecl] = field(default_factory=dict)
+    #: parameter file keys the rig sets itself (``--set`` refuses them), with why
+    fixed: dict[str, str] = field(default_factory=dict)
 
     def defaults(self) -> dict[str, Any]:
         return {_ident(k): v[1] for k, v in self.params.items()}
 
     def accepts_params_file(self) -> bool:
         return "params_file" in inspect.signature(self.func).parameters
+
+    def accepts_param_sets(self) -> bool:
+        """Whether the rig takes ``--set KEY=VALUE`` (``param_sets``, twin.bench.parameters)."""
+        return "param_sets" in inspect.signature(self.func).parameters
 
 
 _RIGS: dict[str, RigSpec] = {}
@@ -67,14 +73,16 @@ def _flag(name: str) -> str:
     return "--" + _ident(name).replace("_", "-")
 
 
-def rig(name: str, help: str, params: dict[str, ParamDecl] | None = None):
+def rig(name: str, help: str, params: dict[str, ParamDecl] | None = None,
+        fixed: dict[str, str] | None = None):
     """Decorator: register a rig ``name``; ``params`` = ``{flag: (type, default, help)}``,
-    optionally with a fourth element ``(lowest, highest)`` (see :data:`ParamDecl`)."""
+    optionally with a fourth element ``(lowest, highest)`` (see :data:`ParamDecl`);
+    ``fixed``: parameter file keys the rig sets itself, with why (see :class:`RigSpec`)."""
 
     def register(func: Callable[..., RigResult]) -> Callable[..., RigResult]:
         if name in _RIGS and _RIGS[name].func is not func:
             raise ValueError(f"rig {name!r} registered twice")
-        _RIGS[name] = RigSpec(name, help, func, dict(params or {}))
+        _RIGS[name] = RigSpec(name, help, func, dict(params or {}), dict(fixed or {}))
         return func
 
     return register
@@ -108,8 +116,10 @@ def get_rig(name: str) -> RigSpec:
     return _RIGS[name]
 
 
-def run_rig(name: str, params_file: str | None = None, **kwargs: Any) -> RigResult:
-    """Run rig ``name`` with its defaults overridden by ``kwargs`` (Python names)."""
+def run_rig(name: str, params_file: str | None = None, sets: Sequence[str] = (),
+            **kwargs: Any) -> RigResult:
+    """Run rig ``name`` with its defaults overridden by ``kwargs`` (Python names); ``sets``:
+    parameter values as ``--set`` takes them (``"fc.preload_shift=-0.2 mm"``)."""
     spec = get_rig(name)
     args = spec.defaults()
     for key, value in kwargs.items():
@@ -124,6 +134,12 @@ def run_rig(name: str, params_file: str | None = None, **kwargs: Any) -> RigResu
         if not spec.accepts_params_file():
             raise TwinInputError("this rig takes no parameter file", field="--params")
         args["params_file"] = params_file
+    if sets:
+        if not spec.accepts_param_sets():
+            raise TwinInputError("this rig takes no parameter values", field="--set")
+        from twin.bench.parameters import parse_rig_sets  # noqa: PLC0415
+
+        args["param_sets"] = parse_rig_sets(sets, spec.fixed)
     result = spec.func(**args)
     _note_missing_figures(result)
     return result
@@ -200,6 +216,9 @@ def _rig_parser(spec: RigSpec) -> argparse.ArgumentParser:
                            help=f"{doc} (default {default})")
     p.add_argument("--params", dest="params_file", default=None,
                    help="parameter file replacing the bundled one")
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                   help="a pump or valve parameter for this run, by its file key with its "
+                        "unit (fc.preload_shift=-0.2 mm); repeatable")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--series", action="store_true", help="with --json: include time series")
     return p
@@ -232,7 +251,7 @@ def run_cli(args: argparse.Namespace) -> int:
     except SystemExit as exc:  # argparse already printed its one-line usage error
         return 0 if exc.code == 0 else 2
     kwargs = {_ident(k): getattr(ns, _ident(k)) for k in spec.params}
-    result = run_rig(spec.name, params_file=ns.params_file, **kwargs)
+    result = run_rig(spec.name, params_file=ns.params_file, sets=ns.sets, **kwargs)
     if ns.json:
         print(jsonout.dumps(result.to_json(with_series=ns.series)))
     else:

@@ -24,6 +24,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from twin.bench.parameters import ParamSets, rig_pump, rig_values
 from twin.bench.registry import rig
 from twin.errors import TwinInputError
 from twin.hydraulics.circuit import (
@@ -31,6 +32,7 @@ from twin.hydraulics.circuit import (
     CircuitSpec,
     FixedStepIntegrator,
     PortSpec,
+    PumpSupply,
     Schedule,
     SectionSpec,
     Trajectory,
@@ -45,8 +47,18 @@ SETTLE_S = 1.0  # rest at the start of every rig (pump to stand-by)
 
 
 @lru_cache(maxsize=16)
-def _circuit(spec: CircuitSpec, params_file: str | None) -> Circuit:
-    return Circuit(spec, valve=load_dpx100(params_file))
+def _circuit(spec: CircuitSpec, params_file: str | None, param_sets: ParamSets = ()
+             ) -> Circuit:
+    """The rig's circuit: the valve of ``params_file`` (None: bundled) and, on a pump supply,
+    the bundled pump, each with the values of ``param_sets`` (``--set``)."""
+    values = rig_values(param_sets)
+    supply = PumpSupply(rig_pump(None, param_sets)) if spec.supply == "pump" and values.pump \
+        else None
+    return Circuit(spec, valve=load_dpx100(params_file, values.valve), supply=supply)
+
+
+#: the rigs with a --ls-bleed-mm flag set the LS drain from it
+LS_BLEED_FLAG = {"ls_line.bleed_diameter": "--ls-bleed-mm"}
 
 
 def _full_pilot(circuit: Circuit) -> float:
@@ -104,14 +116,15 @@ def _energy_scalars(circuit: Circuit, traj: Trajectory) -> dict[str, float]:
 def dpx_single(test: str = "ramp", port: str = "A", q_in_lpm: float = 40.0,
                p_load_bar: float = 100.0, p_relief_bar: float = 200.0,
                p_peak_bar: float = 250.0, dt_ms: float = 1.0,
-               params_file: str | None = None) -> RigResult:
+               params_file: str | None = None, param_sets: ParamSets = ()) -> RigResult:
     if test not in ("ramp", "peak", "ls"):
         raise TwinInputError(f"unknown test {test!r}", field="--test",
                              expected="ramp, peak or ls")
     port = port.upper()
     if port not in ("A", "B"):
         raise TwinInputError(f"unknown port {port!r}", field="--port", expected="A or B")
-    c = _circuit(_spec("dpx-single", "flow", [("source:A", "source:B")]), params_file)
+    c = _circuit(_spec("dpx-single", "flow", [("source:A", "source:B")]), params_file,
+                 param_sets)
     sign = 1.0 if port == "A" else -1.0
     other = "B" if port == "A" else "A"
     full = sign * _full_pilot(c)
@@ -212,9 +225,10 @@ def dual_schedule(c: Circuit, speed_rpm: float, p_load1_bar: float, p_load2_bar:
 DUAL_HOLD_S = (2.5, 3.0)
 
 
-def dual_circuit(ls_bleed_mm: float | None = None, params_file: str | None = None) -> Circuit:
+def dual_circuit(ls_bleed_mm: float | None = None, params_file: str | None = None,
+                 param_sets: ParamSets = ()) -> Circuit:
     return _circuit(_spec("dpx-dual", "pump", [("source:A1", "tank"), ("tank", "source:B2")],
-                          ls_bleed_mm), params_file)
+                          ls_bleed_mm), params_file, param_sets)
 
 
 @rig("dpx-dual", "MVP 60 + two DPX 100 sections with LS feedback (§6.5.3): A of section 1 "
@@ -227,12 +241,13 @@ def dual_circuit(ls_bleed_mm: float | None = None, params_file: str | None = Non
              # the hold figures average the run from 3.5 to 4 s: a shorter run has none
              "t-end-s": (float, 10.0, "run length, s", (SETTLE_S + DUAL_HOLD_S[1], 600.0)),
              "dt-ms": (float, 1.0, "fixed integration step, ms", (0.01, 5.0)),
-             "reference": (bool, False, "also solve with scipy Radau; report the difference")})
+             "reference": (bool, False, "also solve with scipy Radau; report the difference")},
+     fixed=LS_BLEED_FLAG)
 def dpx_dual(speed_rpm: float = 1000.0, p_load1_bar: float = 100.0, p_load2_bar: float = 50.0,
              peak: bool = False, ls_bleed_mm: float = 0.75, t_end_s: float = 10.0,
              dt_ms: float = 1.0, reference: bool = False,
-             params_file: str | None = None) -> RigResult:
-    c = dual_circuit(ls_bleed_mm, params_file)
+             params_file: str | None = None, param_sets: ParamSets = ()) -> RigResult:
+    c = dual_circuit(ls_bleed_mm, params_file, param_sets)
     sched = dual_schedule(c, speed_rpm, p_load1_bar, p_load2_bar, peak)
     traj = _run(c, sched, t_end_s, dt_ms * 1e-3)
     ts = _series(c, traj, {
@@ -274,12 +289,14 @@ def dpx_dual(speed_rpm: float = 1000.0, p_load1_bar: float = 100.0, p_load2_bar:
              "points": (int, 8, "number of spool positions", (1, 100)),
              "hold-s": (float, 1.5, "time at each position, s", (0.2, 60.0)),
              "ls-bleed-mm": (float, 0.75, "LS line bleed to tank (§6.5.2), mm", (0.05, 3.0)),
-             "dt-ms": (float, 1.0, "fixed integration step, ms", (0.01, 5.0))})
+             "dt-ms": (float, 1.0, "fixed integration step, ms", (0.01, 5.0))},
+     fixed=LS_BLEED_FLAG)
 def pump_valve_margin(speed_rpm: float = 1000.0, p_load_bar: float = 100.0, points: int = 8,
                       hold_s: float = 1.5, ls_bleed_mm: float = 0.75, dt_ms: float = 1.0,
-                      params_file: str | None = None) -> RigResult:
+                      params_file: str | None = None,
+                      param_sets: ParamSets = ()) -> RigResult:
     c = _circuit(_spec("pump-valve-margin", "pump", [("source:A", "tank")], ls_bleed_mm),
-                 params_file)
+                 params_file, param_sets)
     full = _full_pilot(c)
     t0 = SETTLE_S + hold_s  # stand-by measured with the spool centred
     levels = np.linspace(full / points, full, points)
