@@ -822,7 +822,13 @@ def _check_diverged(model: TwinModel, t: float, x: np.ndarray, y: np.ndarray, me
 
 
 def _soil_force(model: TwinModel, s: TwinState) -> tuple[np.ndarray | None, float]:
-    """World tip force (N) from soil and payload, and the power the machine puts into them."""
+    """World tip force (N) from soil and payload, and the power the machine puts into them.
+
+    The soil works in the working plane, whatever the swing: the terrain profile runs forward
+    from the swing axis (its x is the tip's reach) and the wedge's force lies in that plane,
+    turned into the world with the swing. So the terrain is the same profile at every swing
+    angle (a cut made at one angle is there at all), and swinging with the bucket in the soil
+    meets no sideways resistance (the wedge has none): both stated in the README."""
     if s.contact is None:
         return None, 0.0
     m, dt = model.machine, model.settings.dt
@@ -832,12 +838,12 @@ def _soil_force(model: TwinModel, s: TwinState) -> tuple[np.ndarray | None, floa
     s.tip_prev = p
     # lip plate: from the cutting edge back towards the pin, the bucket angle reversed
     lip = pose.bucket_angle + math.pi
-    px, _, pz = p.tolist()
-    vx, _, vz = v.tolist()
-    tf = s.contact.step(px, pz, vx, vz, lip)
+    fwd = pose.forward
+    tf = s.contact.step(pose.reach, float(p[2]), float(v @ fwd), float(v[2]), lip)
     s.tip_force = tf
     fz_payload = -s.contact.fill.weight
-    f = np.array([tf.fx, 0.0, tf.fz + fz_payload])
+    f = tf.fx * fwd
+    f[2] += tf.fz + fz_payload
     s.tip_force_world = f
     return f, -float(f @ v)
 

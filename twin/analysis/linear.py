@@ -41,10 +41,9 @@ and it shows as a growing real mode without the machine being unstable. An oscil
 mode with negative damping is a better sign of a self-excited oscillation, to be checked in
 the run.
 
-The twin's own soil model is planar (the world x-z plane: the bundled cycles dig at swing 0).
-The linear model turns the frozen soil force with the swing instead, so that a swing
-perturbation does not meet the spring r F_x that a world-fixed force would make; for the
-other coordinates the two agree.
+The twin's own soil works in the working plane and turns its force with the swing
+(twin.cosim._soil_force); the linear model turns the frozen soil force with the swing too, so
+that a swing perturbation does not meet the spring r F_x that a world-fixed force would make.
 
 The frequency response from an input that can be varied (a pilot pressure, the shaft speed)
 to a circuit output or a state is ``H(j w) = C (j w I - A)^-1 B + D``

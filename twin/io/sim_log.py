@@ -269,11 +269,15 @@ class RunRecorder:
         depth = tf.geometry.depth if tf is not None else 0.0
         rake = wedge.rake if wedge is not None else 0.0
         beta = wedge.beta if wedge is not None else 0.0
-        fx = tf.fx if tf is not None else 0.0
+        # the wedge's force in the world: its horizontal part turns with the swing
+        # (twin.cosim._soil_force), the payload's weight is not soil force
+        world = getattr(s, "tip_force_world", None)
+        fx, fy = (float(world[0]), float(world[1])) if tf is not None and world is not None \
+            else (0.0, 0.0)
         fz = tf.fz if tf is not None else 0.0
         fill = c.fill
         cap = fill.bucket.heaped_capacity
-        return (max(depth, 0.0), rake, beta, fx, 0.0, fz, *tip, fill.volume,
+        return (max(depth, 0.0), rake, beta, fx, fy, fz, *tip, fill.volume,
                 fill.loose_volume / cap if cap else 0.0)
 
     def _terrain(self, s: Any) -> tuple[np.ndarray, np.ndarray] | None:

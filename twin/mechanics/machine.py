@@ -95,6 +95,10 @@ class CylinderKinematics(NamedTuple):
 class TipPose(NamedTuple):
     position: np.ndarray  # m, world frame, middle of the cutting edge
     bucket_angle: float  # rad: pin->tip line from the forward horizontal, CCW seen from the right
+    #: m: the tip's distance forward of the swing axis, in the working plane (its x there)
+    reach: float = 0.0
+    #: the working plane's forward horizontal (world unit vector; turns with the swing)
+    forward: np.ndarray | None = None
 
 
 class Energy(NamedTuple):
@@ -195,7 +199,8 @@ class Machine:
         # proxy per read (~1 us each; tip_pose runs at every macro step in the soil)
         self._tip_views = (self._kin.oMf[self._tip_fid].translation,
                            self._kin.oMi[self._tip_joint].translation,
-                           self._kin.oMi[self._swing_joint].rotation[:, 0])
+                           self._kin.oMi[self._swing_joint].rotation[:, 0],
+                           self._kin.oMi[self._swing_joint].translation)
         self._frozen = True
 
     def __setattr__(self, name: str, value) -> None:
@@ -459,10 +464,11 @@ class Machine:
         m, d = self._model, self._kin
         pin.forwardKinematics(m, d, np.asarray(q, float))
         pin.updateFramePlacement(m, d, self._tip_fid)
-        tip_view, joint_view, forward = self._tip_views
+        tip_view, joint_view, forward, axis_view = self._tip_views
         tip = tip_view.copy()
         along = tip - joint_view
-        return TipPose(tip, math.atan2(float(along[2]), float(along @ forward)))
+        return TipPose(tip, math.atan2(float(along[2]), float(along @ forward)),
+                       float((tip - axis_view) @ forward), forward.copy())
 
     def loop_residual(self, q: ArrayLike) -> float:
         """Distance (m) between the two loop-closure frames, from frame kinematics."""
