@@ -144,13 +144,13 @@ def put_in_place(part: Path, out: Path, *, replace: bool) -> None:
     try:
         if replace:
             os.replace(part, out)
-        elif not _put_if_absent(part, out):
+        elif not put_if_absent(part, out):
             raise OutputAppeared(out, _keep(part, out))
     except OSError as exc:  # e.g. ``out`` became a directory while we worked
         raise TwinInputError(f"cannot write ({exc.strerror})", file=out) from None
 
 
-def _put_if_absent(part: Path, target: Path) -> bool:
+def put_if_absent(part: Path, target: Path) -> bool:
     """Rename ``part`` to ``target`` unless something is there; False if something was.
 
     A hard link fails atomically when the target exists; where the file system has none,
@@ -174,7 +174,7 @@ def _keep(part: Path, out: Path) -> Path:
     """Put the result at :func:`kept_path` if nothing is there; where it is now (else it
     stays at ``part``)."""
     try:
-        if _put_if_absent(part, kept_path(out)):
+        if put_if_absent(part, kept_path(out)):
             return kept_path(out)
     except OSError:
         pass

@@ -4,7 +4,8 @@
 ``out_dir/<channel>.png``; values are shown in edge units (bar, l/min, deg, r/min, mm).
 Only those files are written (the folder is created if needed); nothing else in it is
 touched, and a folder that already holds one of them is refused: an earlier report is
-never replaced. A report that fails half-way is removed with the folders it created.
+never replaced. A report that fails half-way is removed with the folders it created
+(:mod:`twin.analysis.report_folder`, shared with ``twin report``).
 matplotlib draws off-screen (Agg canvas, no pyplot state).
 """
 
@@ -12,7 +13,7 @@ from __future__ import annotations
 
 import html
 import json
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -21,11 +22,10 @@ from matplotlib.figure import Figure
 
 from twin import units
 from twin.analysis.compare import LAG_SIGN, NRMSE_NORMALISATION, Comparison
-from twin.errors import TwinInputError
-from twin.outputs import check_folder, make_folder, written_atomically
+from twin.analysis.report_folder import INDEX, check_report_dir, write_report_files
 from twin.results import edge_name
 
-INDEX = "index.html"
+__all__ = ["INDEX", "channel_png", "check_report_dir", "write_report"]
 
 
 def _edge(values: np.ndarray, si_unit: str) -> tuple[np.ndarray, str]:
@@ -68,7 +68,7 @@ def channel_png(comparison: Comparison, name: str, path: Path, *, measured_label
     rmse_key = edge_name("rmse", unit_si)[0]
     fig.suptitle(f"{name}: RMSE {_fmt(figs.get(rmse_key))} {unit}, "
                  f"NRMSE {_fmt(figs['nrmse_pct'])} %, R² {_fmt(figs['r2'])}", fontsize=10)
-    fig.savefig(path)
+    fig.savefig(path, format="png")  # path may be a temporary name (.part)
     return path
 
 
@@ -80,46 +80,25 @@ def _fmt(value: object) -> str:
 
 def write_report(comparison: Comparison, out_dir: str | Path, *, measured_label: str,
                  twin_label: str, import_lines: Sequence[str] = ()) -> Path:
-    """Write the HTML page and PNGs; returns the path of ``index.html``."""
+    """Write the PNGs and the HTML page, all or none
+    (:func:`twin.analysis.report_folder.write_report_files`); returns the path of
+    ``index.html``."""
     out = Path(out_dir)
-    index = out / INDEX
-    pngs = {name: out / f"{name}.png" for name in comparison.channels}
-    check_report_dir(out, [index, *pngs.values()])
-    made = [folder for folder in (out, *out.parents) if not folder.exists()]  # leaf first
-    written: list[Path] = []
-    try:
-        make_folder(out, field="--report")
-        for name, png in pngs.items():
-            written.append(png)  # before drawing: a half-written PNG is removed too
-            channel_png(comparison, name, png, measured_label=measured_label,
-                        twin_label=twin_label)
-        page = _page(comparison, list(pngs.values()), measured_label, twin_label, import_lines)
-        with written_atomically(index, replace=False) as part:  # checked absent
-            part.write_text(page, encoding="utf-8")
-    except BaseException:
-        _remove(written, made)
-        raise
-    return index
+    names = {name: f"{name}.png" for name in comparison.channels}
 
+    def png_writer(name: str) -> Callable[[Path], Path]:
+        return lambda part: channel_png(comparison, name, part, measured_label=measured_label,
+                                        twin_label=twin_label)
 
-def check_report_dir(out: Path, files: Sequence[Path]) -> None:
-    """Refuse a report folder that is a file (or inside one), or already holds ``files``."""
-    check_folder(out, field="--report", expected="a directory for the report")
-    for path in files:
-        if path.exists():
-            raise TwinInputError("a report is already here", file=path, field="--report",
-                                 expected="an empty or new directory, or remove it")
+    def page(part: Path) -> None:
+        pngs = [out / png for png in names.values()]
+        text = _page(comparison, pngs, measured_label, twin_label, import_lines)
+        part.write_text(text, encoding="utf-8")
 
-
-def _remove(files: Sequence[Path], folders: Sequence[Path]) -> None:
-    """Undo a failed report: its files, then the folders it made (leaf first, if empty)."""
-    for path in files:
-        path.unlink(missing_ok=True)
-    for folder in folders:
-        try:
-            folder.rmdir()
-        except OSError:  # not empty (someone else wrote there) or already gone
-            break
+    writers: dict[str, Callable[[Path], object]] = {
+        png: png_writer(name) for name, png in names.items()}
+    writers[INDEX] = page
+    return write_report_files(out, writers)[-1]
 
 
 def _page(comparison: Comparison, pngs: Sequence[Path], measured_label: str,

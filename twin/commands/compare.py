@@ -53,7 +53,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def execute(args: argparse.Namespace) -> int:
     from twin.analysis.compare import MAX_LAG_S, Gate, check_positive_seconds, compare
-    from twin.analysis.report import INDEX, check_report_dir
+    from twin.analysis.report_folder import INDEX, check_report_dir
 
     gates = [Gate.parse(g) for g in args.fail_above]
     channels, overrides = _parse_channels(args.channels)

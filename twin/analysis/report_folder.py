@@ -1,0 +1,85 @@
+"""A report folder (``index.html`` and its figures), written all or nothing.
+
+Shared by ``twin compare --report DIR`` and ``twin report RUN -o DIR``. Why all or nothing:
+a half-written report would block (or, with ``--force``, mix with) the next one, and a
+report that fails must not cost the user the one already there. So every file is first
+drawn under its temporary name (:func:`twin.outputs.part_path`); only when all are drawn
+are they renamed into place, the index last. A failure removes the temporary files and the
+folders the report created; the files already in the folder are untouched.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+
+from twin.errors import TwinInputError
+from twin.outputs import check_folder, make_folder, part_path, put_if_absent
+
+INDEX = "index.html"
+#: what a refused folder is asked to be instead, when the command has no --force
+NO_FORCE = "an empty or new directory, or remove it"
+
+
+def check_report_dir(out: Path, files: Sequence[Path], *, field: str = "--report",
+                     force: bool = False, expected: str = NO_FORCE) -> None:
+    """Refuse a report folder that is a file (or inside one), or (unless ``force``) that
+    already holds one of ``files``; ``expected`` is the remedy the message names."""
+    check_folder(out, field=field, expected="a directory for the report")
+    for path in files:
+        if path.is_dir() or (path.exists() and not force):
+            raise TwinInputError("a report is already here", file=path, field=field,
+                                 expected=expected)
+
+
+def write_report_files(out: Path, writers: Mapping[str, Callable[[Path], object]], *,
+                       field: str = "--report", force: bool = False,
+                       expected: str = NO_FORCE) -> list[Path]:
+    """Write ``out/<name>`` for each ``name -> writer``, in order (put the index last).
+
+    Each ``writer(path)`` writes its whole file at the temporary ``path`` it is given (pass
+    matplotlib an explicit ``format``: the name ends in ``.part``). Returns the final paths.
+    ``force``: files already there are replaced; without it they are refused, before
+    anything is drawn and again (a file that appeared meanwhile) at the rename."""
+    finals = [out / name for name in writers]
+    check_report_dir(out, finals, field=field, force=force, expected=expected)
+    made = [folder for folder in (out, *out.parents) if not folder.exists()]  # leaf first
+    parts: list[Path] = []
+    placed: list[Path] = []
+    try:
+        make_folder(out, field=field)
+        for final, writer in zip(finals, writers.values(), strict=True):
+            parts.append(part_path(final))  # before drawing: a half-drawn file is removed too
+            writer(parts[-1])
+        for part, final in zip(parts, finals, strict=True):
+            _rename(part, final, force=force, field=field, expected=expected)
+            placed.append(final)
+    except BaseException:
+        _remove([*parts, *([] if force else placed)], made)
+        raise
+    return finals
+
+
+def _rename(part: Path, final: Path, *, force: bool, field: str, expected: str) -> None:
+    """``part`` to ``final``; without ``force``, never over a file that appeared there."""
+    try:
+        if force:
+            os.replace(part, final)
+        elif not put_if_absent(part, final):
+            raise TwinInputError("a file appeared here while the report was written",
+                                 file=final, field=field, expected=expected)
+    except OSError as exc:
+        raise TwinInputError(f"cannot write ({exc.strerror})", file=final,
+                             field=field) from None
+
+
+def _remove(files: Sequence[Path], folders: Sequence[Path]) -> None:
+    """Undo a failed report: its files, then the folders it made (leaf first, if empty)."""
+    for path in files:
+        path.unlink(missing_ok=True)
+    for folder in folders:
+        try:
+            folder.rmdir()
+        except OSError:  # not empty (someone else wrote there) or already gone
+            break
