@@ -25,6 +25,7 @@ COMMANDS = {
     "import": "import a field log (CSV/MCAP) into a twin MCAP log",
     "replay": "drive the twin with a field log",
     "compare": "error figures between a measured log and a run, per channel",
+    "report": "plots and figures of one run log: an HTML page with PNGs",
     "calibrate": "fit grey-box parameters to a field or bench log",
     "sweep": "many runs over a parameter grid, locally or on a Dask cluster",
     "modes": "linearise a run at a time: its modes (frequency, damping, states taking part)",

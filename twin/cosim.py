@@ -62,6 +62,7 @@ from twin.hydraulics.valve import load_dpx100
 from twin.mechanics.machine import Machine, MechState
 from twin.motion.operator import FlowGain, TrackingOperator, ValveTableOperator
 from twin.motion.trajectory import QuinticTrajectory
+from twin.results import MOVING_SPEED_M_S
 from twin.scenario import FUNCTIONS, Scenario
 
 DEG = math.pi / 180.0
@@ -877,7 +878,7 @@ class _Stats:
         for k, p in zip(self._peak_keys, y[self._peak_at].tolist(), strict=True):
             if p > peaks[k]:
                 peaks[k] = p
-        if max(abs(v) for v in s.u[model.u_speed_cyl].tolist()) > 5e-3:  # m/s: moving
+        if max(abs(v) for v in s.u[model.u_speed_cyl].tolist()) > MOVING_SPEED_M_S:
             self.dp_sum += y[model.i_dp_margin]
             self.dp_n += 1
             self.t_move[0] = min(self.t_move[0], s.t)

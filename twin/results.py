@@ -20,6 +20,9 @@ EDGE_UNIT = {"Pa": "bar", "m3/s": "l/min", "m": "mm", "rad": "deg", "rad/s": "rp
 _SUFFIX = {"bar": "bar", "l/min": "lpm", "mm": "mm", "deg": "deg", "rpm": "rpm",
            "mm/s": "mm_s", "kJ": "kJ", "kW": "kW", "N": "N", "s": "s", "1": "",
            "kg": "kg", "N*m": "Nm", "m3": "m3", "Hz": "hz", "ms": "ms"}
+#: m/s: a cylinder faster than this is moving. The figures "while moving" (the run
+#: summary's mean flow-compensator dp, twin report's margin figures) take these samples.
+MOVING_SPEED_M_S = 5e-3
 
 
 def edge_name(name: str, si_unit: str) -> tuple[str, str]:
