@@ -211,6 +211,7 @@ def figures(ch: RunChannels, marks: PumpMarks) -> dict[str, float | int | None]:
         out |= _energy_figures(ch.energy)
     if ch.soil is not None and ch.soil.time.size:
         out["fill_final_m3"] = float(ch.soil["fill_m3"][-1])
+        out["fill_max_m3"] = float(np.nanmax(ch.soil["fill_m3"]))  # the run summary's fill
         out["fill_final_pct"] = 100.0 * float(ch.soil["fill_ratio"][-1])
     return out
 
@@ -299,8 +300,9 @@ def page_html(log: RunLog, figs: dict[str, float | int | None], marks: PumpMarks
               missing: list[str], pngs: list[str]) -> str:
     """The report's HTML page: metadata, figures, settings, what is missing, the plots."""
     esc = html.escape
-    meta = "".join(f"<tr><th>{esc(label)}</th><td>{esc(log.metadata[key])}</td></tr>"
-                   for key, label in METADATA_SHOWN.items() if key in log.metadata)
+    shown = {"overrides": "none"} | log.metadata  # twin run writes the key only with --set
+    meta = "".join(f"<tr><th>{esc(label)}</th><td>{esc(shown[key])}</td></tr>"
+                   for key, label in METADATA_SHOWN.items() if key in shown)
     status = (log.run_end or {}).get("status", "recovered" if log.recovered else "unknown")
     meta += f"<tr><th>status</th><td>{esc(status)}</td></tr>"
     table = "".join(f"<tr><th>{esc(k)}</th><td>{_fmt(v)}</td></tr>" for k, v in figs.items())
