@@ -234,3 +234,30 @@ def test_refusals_are_one_line(tmp_path, capsys, case):
     line = _refused(["report", str(log), "-o", str(out)], capsys)
     assert line.startswith(f"twin report: {expected[case]}"), line
     assert out.is_file() if case == "out_is_a_file" else not out.exists()
+
+
+def test_a_file_that_appears_while_the_report_is_drawn_is_not_replaced(tmp_path):
+    """Another process writes DIR/b.png after the check: without --force the report is
+    refused at the rename and what it had put in place is removed; the other file stays."""
+    from twin.analysis.report_folder import write_report_files
+    from twin.errors import TwinInputError
+
+    out = tmp_path / "rep"
+
+    def meanwhile(part):
+        part.write_text("a")
+        (out / "b.png").write_text("theirs")
+
+    writers = {"a.png": meanwhile, "b.png": lambda part: part.write_text("b"),
+               "index.html": lambda part: part.write_text("page")}
+    with pytest.raises(TwinInputError, match="a file appeared here while the report"):
+        write_report_files(out, writers)
+    assert [(p.name, p.read_text()) for p in out.iterdir()] == [("b.png", "theirs")]
+
+
+def test_without_o_is_a_one_line_usage_error(tmp_path, capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(["report", str(tmp_path / "run.mcap")])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith("twin report: ") and "-o/--out" in err[0]
