@@ -261,3 +261,15 @@ def test_without_o_is_a_one_line_usage_error(tmp_path, capsys):
     assert stop.value.code == 2
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 1 and err[0].startswith("twin report: ") and "-o/--out" in err[0]
+
+
+def test_without_cylinders_the_margin_figures_are_null(tmp_path, capsys):
+    """A hydraulics replay has /pump but no cylinder speeds: "while moving" cannot be told."""
+    log = tmp_path / "pump_only.mcap"
+    with RunLogWriter(log, topics={topics.PUMP: topics.PUMP_STATE}) as w:
+        for k in range(3):
+            w.write(topics.PUMP, k * 0.01, [17e5] + [0.0] * (len(topics.PUMP_STATE.names) - 1))
+    data = _report_json(["report", str(log), "-o", str(tmp_path / "rep")], capsys)
+    figs = data["figures"]
+    assert figs["fc_dp_mean_moving_bar"] is None and figs["fc_dp_in_band_pct"] is None
+    assert figs["peak_p_pump_bar"] == 17.0 and "/cylinder/*" in data["missing_topics"]

@@ -2,8 +2,8 @@
 
 Each ``*_png(ch, marks, path)`` draws the panels for which the log has channels, on a grid
 sharing the time axis, and saves a PNG at ``path`` (which may be a temporary name).
-``hydraulics.png`` is the panel set of thesis Fig. 7.34 b-j; its letters match the thesis
-for the machine's three cylinders (boom, arm, bucket). matplotlib draws off-screen (Agg).
+``hydraulics.png`` is the panel set of thesis Fig. 7.34 b-j, lettered as there (the
+machine's three cylinders, boom, arm and bucket, are c-e). matplotlib draws off-screen (Agg).
 """
 
 from __future__ import annotations
@@ -69,16 +69,20 @@ def _per_cylinder(ch: RunChannels, name: str, scale: float) -> Callable[[Any], N
 # -- hydraulics (Fig. 7.34 b-j) ----------------------------------------------------------
 
 def hydraulics_png(ch: RunChannels, marks: PumpMarks, path: Any) -> None:
+    """The thesis's letters stay with their panels when some are missing (a replay without
+    cylinders starts at (f)); cylinders past the third have none."""
     panels: list[Panel] = []
     if ch.cylinders:
-        panels.append(("actuator forces", "force [kN]", _per_cylinder(ch, "force_n", KN)))
-    for cyl, s in ch.cylinders.items():
-        panels.append((f"pressure in the {cyl} actuator", "pressure [bar]",
+        panels.append(("(b) actuator forces", "force [kN]", _per_cylinder(ch, "force_n", KN)))
+    for i, (cyl, s) in enumerate(ch.cylinders.items()):
+        letter = f"({'cde'[i]}) " if i < 3 else ""
+        panels.append((f"{letter}pressure in the {cyl} actuator", "pressure [bar]",
                        _lines(s, {"p_a_pa": "head", "p_b_pa": "rod"}, BAR)))
     if ch.pump is not None:
-        panels += _pump_panels(ch.pump, marks)
-    lettered = [(f"({chr(ord('b') + i)}) {name}", y, d) for i, (name, y, d) in enumerate(panels)]
-    _save(lettered, path, "Hydraulics (panels as thesis Fig. 7.34 b-j)")
+        panels += [(f"({letter}) {name}", y, d)
+                   for letter, (name, y, d) in zip("fghij", _pump_panels(ch.pump, marks),
+                                                   strict=True)]
+    _save(panels, path, "Hydraulics (panels as thesis Fig. 7.34 b-j)")
 
 
 def _pump_panels(pump: TimeSeries, marks: PumpMarks) -> list[Panel]:

@@ -49,7 +49,8 @@ EXPECTED_TOPICS = (tp.PUMP, f"{tp.CYLINDER_PREFIX}*", f"{tp.VALVE_PREFIX}*", tp.
 #: metadata of the log shown on the page (key -> label)
 METADATA_SHOWN = {"scenario": "scenario", "overrides": "overrides", "created_utc": "created",
                   "git_revision": "git revision", "solver": "solver",
-                  "log_rate_hz": "log rate (Hz)", "kind": "kind", "twin_version": "twin version"}
+                  "log_rate_hz": "log rate (Hz)", "kind": "kind", "twin_version": "twin version",
+                  "replay.field_source": "replayed field log", "replay.mode": "replay mode"}
 
 
 @dataclass(frozen=True)
@@ -204,9 +205,10 @@ def figures(ch: RunChannels, marks: PumpMarks) -> dict[str, float | int | None]:
     if ch.pump is not None:
         out["peak_p_pump_bar"] = _peak_bar(ch.pump["p_s_pa"])
         moving = moving_mask(ch, ch.pump.time)
-        if moving is not None:
-            dp = ch.pump["p_s_pa"] - ch.pump["p_ls_pa"]
-            out |= margin_figures(dp, moving, marks.margin_pa)
+        if moving is None:  # no cylinder speeds (a hydraulics replay): n/a, keys kept
+            moving = np.zeros(ch.pump.time.size, dtype=bool)
+        dp = ch.pump["p_s_pa"] - ch.pump["p_ls_pa"]
+        out |= margin_figures(dp, moving, marks.margin_pa)
     if ch.energy is not None:
         out |= _energy_figures(ch.energy)
     if ch.soil is not None and ch.soil.time.size:
