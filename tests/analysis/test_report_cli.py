@@ -273,3 +273,21 @@ def test_without_cylinders_the_margin_figures_are_null(tmp_path, capsys):
     figs = data["figures"]
     assert figs["fc_dp_mean_moving_bar"] is None and figs["fc_dp_in_band_pct"] is None
     assert figs["peak_p_pump_bar"] == 17.0 and "/cylinder/*" in data["missing_topics"]
+
+
+def test_the_margin_mark_follows_the_runs_pump_overrides(tmp_path, table_run):
+    """A run with [circuit.pump_overrides] fc.preload_shift: its log attaches the packaged
+    pump file's text, so the report must apply the run's override (parameter_overrides.json)
+    to mark the run's own margin: 0.216 mm further out is 4.625 bar lower (2.1412 bar per
+    0.1 mm, tests/test_parameter_overrides.py), 12.4 bar instead of 17.0."""
+    from twin import api  # noqa: PLC0415
+    from twin.analysis.run_report import pump_marks  # noqa: PLC0415
+
+    log = tmp_path / "moved.mcap"
+    api.run(TABLE_7_10, duration_s=0.05, log=log,
+            overrides={"circuit.pump_overrides.fc.preload_shift": "-0.33 mm"})
+    marks = pump_marks(RunLog.open(log))
+    bundled = pump_marks(RunLog.open(table_run[0]))
+    per_mm = (9950.0 + 72450.0) / (np.pi / 4 * 7e-3 ** 2)  # Pa per m of preload
+    assert bundled.margin_pa - marks.margin_pa == pytest.approx(per_mm * 0.216e-3, rel=1e-5)
+    assert "pump_overrides (fc.preload_shift)" in marks.source

@@ -23,6 +23,7 @@ cylinder is faster than :data:`twin.results.MOVING_SPEED_M_S` (as the run summar
 from __future__ import annotations
 
 import html
+import json
 import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -141,13 +142,34 @@ def _no_topics_problem(log: RunLog) -> str:
 def pump_marks(log: RunLog) -> PumpMarks:
     """The margin and spool openings of the run's pump parameter set (module docstring)."""
     from twin.hydraulics.compensators import crack_margin
-    from twin.hydraulics.pump import load_pump
+    from twin.hydraulics.pump import PumpParams, load_pump
 
     params, source = _attached_pump(log)
     if params is None:
         params, source = load_pump(), "twin/data/mvp60.toml (the log attaches no pump file)"
+    changed = _run_pump_overrides(log)
+    if changed:
+        params = PumpParams.from_paramset(params.source.with_values(changed))
+        source += f", with the run's pump_overrides ({', '.join(sorted(changed))})"
     return PumpMarks(margin_pa=crack_margin(params.fc), fc_open_m=-params.fc.meter_underlap,
                      pc_open_m=-params.pc.meter_underlap, source=source)
+
+
+def _run_pump_overrides(log: RunLog) -> dict[str, tuple[Any, str]]:
+    """The pump values the run changed (``parameter_overrides.json`` of the log, written by
+    twin.io.sim_log), in SI; none for a log without it or one that cannot be read."""
+    from twin.hydraulics.pump import PUMP_SCHEMA
+    from twin.io.sim_log import PARAMETER_OVERRIDES
+    from twin.params import parse_overrides
+
+    attachment = log.attachments.get(PARAMETER_OVERRIDES)
+    if attachment is None:
+        return {}
+    try:
+        entries = json.loads(attachment.data.decode()).get("pump", {})
+        return parse_overrides(entries, PUMP_SCHEMA, file=PARAMETER_OVERRIDES, field="pump")
+    except (UnicodeDecodeError, ValueError, AttributeError, TwinInputError):
+        return {}  # not this version's record: the attached file's values are shown
 
 
 def _attached_pump(log: RunLog) -> tuple[Any, str]:

@@ -17,6 +17,7 @@ bucket tip and ``/tf``. The values are bit for bit those of gathering them one b
 from __future__ import annotations
 
 import hashlib
+import json
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -70,11 +71,31 @@ def _attachments(model: Any) -> dict[str, tuple[str, bytes]]:
     for ps in _param_sets(model):
         if ps is not None and ps.file:
             out[Path(ps.file).name] = ("application/toml", Path(ps.file).read_bytes())
+    overrides = parameter_overrides_of(model.scenario)
+    if overrides:
+        out[PARAMETER_OVERRIDES] = ("application/json", json.dumps(
+            overrides, indent=1, sort_keys=True, default=str).encode())
     for name in ("cylinders.toml", "oil.toml", "soils.toml", "soil_contact.toml"):
         p = data_path(name)
         if p.is_file() and name not in out:
             out[name] = ("application/toml", p.read_bytes())
     return out
+
+
+#: the attachment with the values a run changed in its parameter files (by file: pump, valve,
+#: machine; entries as the scenario wrote them): the attached files are the files' own text
+PARAMETER_OVERRIDES = "parameter_overrides.json"
+
+
+def parameter_overrides_of(scenario: Any) -> dict[str, Any]:
+    """A scenario's ``[circuit] pump_overrides``/``valve_overrides`` and ``[machine]
+    overrides`` as given (after any ``--set``), by file; empty without any."""
+    if scenario is None:
+        return {}
+    entries = {"pump": scenario.circuit.pump_overrides,
+               "valve": scenario.circuit.valve_overrides,
+               "machine": scenario.machine.overrides}
+    return {k: v for k, v in entries.items() if v}
 
 
 def _param_sets(model: Any) -> list[Any]:
