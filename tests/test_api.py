@@ -87,3 +87,27 @@ def test_a_run_without_overrides_records_none(tmp_path):
 
     log = RunLog.open(run(TABLE_7_10, duration_s=0.01, log=tmp_path / "r.mcap").log.path)
     assert "overrides.txt" not in log.attachments and "overrides" not in log.metadata
+
+
+def test_bench_is_twin_bench_as_one_call():
+    """api.bench gives the figures of ``twin bench`` for the same flags and --set."""
+    from twin.api import bench  # noqa: PLC0415
+    from twin.bench.registry import run_rig  # noqa: PLC0415
+
+    got = bench("pump-standby", t_end_s=2.0, sets=["fc.preload_shift=-0.2 mm"])
+    want = run_rig("pump-standby", t_end_s=2.0, sets=["fc.preload_shift=-0.2 mm"])
+    assert got.scalars["standby_bar"] == want.scalars["standby_bar"]
+    assert np.array_equal(got.series.time, want.series.time)
+    with pytest.raises(TwinInputError, match="--set fc.preload_shift=-0.2 bar"):
+        bench("pump-standby", sets=["fc.preload_shift=-0.2 bar"])
+
+
+def test_a_runs_report(tmp_path):
+    """RunResult.report writes twin report's files and returns its figures."""
+    r = run(TABLE_7_10, duration_s=0.2, log=tmp_path / "r.mcap")
+    rep = r.report(tmp_path / "rep")
+    assert rep.index == tmp_path / "rep" / "index.html" and rep.index.is_file()
+    assert rep.figures["peak_p_pump_bar"] == pytest.approx(
+        float(np.max(r.channels("/pump")["p_s_pa"])) / 1e5, rel=1e-12)
+    with pytest.raises(TwinInputError, match="out_dir"):
+        r.report(tmp_path / "rep")  # an earlier report is kept without force

@@ -7,9 +7,15 @@ What ``twin run`` does, as one call that returns an object instead of printing::
     r = run("scenarios/dig-clay-1500rpm.toml", duration_s=6.0,
             overrides={"engine.speed_rpm": 2000})
     r.summary["fc_dp_mean_bar"]              # the summary of twin run --json (units in keys)
-    pump = r.channels("/hydraulics/pump")    # a TimeSeries in SI: pump["p_supply"], pump.time
-    r.log.to_pandas("/hydraulics/pump")      # the same as a DataFrame (needs pandas)
+    pump = r.channels("/pump")               # a TimeSeries in SI: pump["p_s_pa"], pump.time
+    r.log.to_pandas("/pump")                 # the same as a DataFrame (needs pandas)
     r.linearise().modes()                    # the modes at the end of the run (twin modes)
+    r.report("report/")                      # the plots and page of twin report
+
+    from twin.api import bench
+
+    b = bench("pump-standby", t_end_s=3.0, sets=["fc.preload_shift=-0.2 mm"])
+    b.scalars["standby_bar"], b.series["p_s"]   # the figures and time series of twin bench
 
 ``overrides`` are scenario fields by their dotted path (as ``twin sweep --set``), validated
 like the file itself. The run is logged to ``log`` (an MCAP file, as ``twin run -o``, the
@@ -20,7 +26,7 @@ long as the result does.
 from __future__ import annotations
 
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -43,8 +49,16 @@ class RunResult:
 
     @property
     def topics(self) -> list[str]:
-        """The log's topics (``/hydraulics/pump``, ``/cylinders/boom``, ...)."""
+        """The log's topics (``/pump``, ``/cylinder/boom``, ...)."""
         return sorted(self.log.topics)
+
+    def report(self, out_dir: str | Path, *, force: bool = False) -> Any:
+        """``twin report`` of this run into ``out_dir`` (earlier report files there replaced
+        only with ``force``): a :class:`twin.analysis.run_report.RunReport` (its files and
+        the figures computed from the log)."""
+        from twin.analysis.run_report import write_run_report  # noqa: PLC0415
+
+        return write_run_report(self.log, out_dir, force=force, field="out_dir")
 
     def channels(self, topic: str) -> Any:
         """Every field of a topic as a :class:`twin.results.TimeSeries` (SI units)."""
@@ -96,3 +110,14 @@ def run(scenario: str | Path | None = None, *, duration_s: float | None = None,
             raise
         recorder.close(summary.status)
     return RunResult(summary.to_json(), RunLog.open(log_path), model, state, tmp)
+
+
+def bench(name: str, *, sets: Sequence[str] = (), params_file: str | Path | None = None,
+          **flags: Any) -> Any:
+    """``twin bench NAME``: one of the thesis rigs with its flags as keywords (``t_end_s=3``),
+    ``sets`` as ``--set KEY=VALUE`` (pump or valve parameters) and ``params_file`` as
+    ``--params``; returns its :class:`twin.results.RigResult` (``scalars``, ``series``)."""
+    from twin.bench.registry import run_rig  # noqa: PLC0415
+
+    return run_rig(name, params_file=None if params_file is None else str(params_file),
+                   sets=list(sets), **flags)
