@@ -267,7 +267,7 @@ def _machine_files(sc: Scenario, base: Path) -> tuple[Path | None, Path | None]:
 
 def _machine_key(sc: Scenario, base: Path) -> tuple:
     return (*(_file_key(p) for p in _machine_files(sc, base)),
-            json.dumps(sc.machine.overrides, sort_keys=True))
+            json.dumps(sc.machine.overrides, sort_keys=True, default=repr))
 
 
 def _plan_key(sc: Scenario, base: Path) -> tuple:
@@ -278,7 +278,8 @@ def _circuit_key(sc: Scenario, base: Path) -> tuple:
     c = sc.circuit
     return (_file_key(_path_or_none(c.pump, base)), _file_key(_path_or_none(c.valve, base)),
             c.pump_displacement_cm3_r, c.ls_bleed_mm,
-            json.dumps([c.pump_overrides, c.valve_overrides], sort_keys=True))
+            json.dumps([c.pump_overrides, c.valve_overrides], sort_keys=True,
+                       default=repr))
 
 
 def _scenario_machine(sc: Scenario, scenario_file: str | None, base: Path,

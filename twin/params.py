@@ -304,6 +304,10 @@ def parse_overrides(entries: Mapping[str, Any], schema: Mapping[str, Spec], *,
         if refused and key in refused:
             raise TwinInputError("is set elsewhere", file=file, field=name,
                                  expected=refused[key])
+        if spec.kind == "text":  # frame and joint names: checked against the URDF there
+            raise TwinInputError("is a name, not a value an override can change", file=file,
+                                 field=name, expected="a number with its unit (change names "
+                                                      "in the file itself)")
         source = f"override: {name}" + (f" of {Path(file).name}" if file else "")
         value, given = _parse_one(name, _override_node(node, spec, name, file or "", source),
                                   spec, file or "")

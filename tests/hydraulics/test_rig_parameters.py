@@ -57,8 +57,28 @@ def test_a_key_set_twice_is_refused():
 def test_a_value_the_rig_sets_itself_is_refused_with_where(rig, text, expected):
     with pytest.raises(TwinInputError) as err:
         registry.run_rig(rig, sets=[text])
-    assert err.value.problem == "this rig sets it itself"
+    assert err.value.problem == f"{text.split('=')[0]}: is set elsewhere"
     assert expected in err.value.expected
+
+
+@pytest.mark.parametrize(("rig", "text"), [
+    ("fc-steady", "relief.port_setting=100 bar"),   # a valve key on the FC manifold
+    ("fc-steady", "pc.setting=200 bar"),            # the manifold holds the FC alone
+    ("dpx-single", "fc.preload_shift=-0.5 mm"),     # a flow source feeds this valve rig
+    ("pump-destroke", "fc.preload_shift=-0.5 mm"),  # the MC10T drives the control piston
+    ("pump-standby", "main_spool.cd_max=0.6"),      # no valve on the pump bench
+])
+def test_a_value_the_rig_would_not_use_is_refused(rig, text):
+    """Measured before this check: these gave the default figures to the digit, exit 0."""
+    with pytest.raises(TwinInputError) as err:
+        registry.run_rig(rig, sets=[text])
+    assert "this rig does not use it" in err.value.problem
+    assert err.value.field == f"--set {text}"
+
+
+def test_what_a_rig_ran_with_is_in_its_notes():
+    result = registry.run_rig("pump-standby", t_end_s=2.0, sets=["fc.preload_shift=-0.2 mm"])
+    assert "--set fc.preload_shift=-0.2 mm" in result.notes
 
 
 def test_the_stand_by_follows_the_spring_screw(capsys):

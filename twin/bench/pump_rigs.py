@@ -24,7 +24,7 @@ import casadi as ca
 import numpy as np
 
 from twin.bench.integrate import OdeModel, Trajectory, integrate
-from twin.bench.parameters import ParamSets, rig_pump
+from twin.bench.parameters import SetPairs, rig_pump
 from twin.bench.registry import rig
 from twin.errors import TwinInputError
 from twin.fluid import Oil, load_oil
@@ -67,7 +67,7 @@ def _oil() -> Oil:
     return load_oil()
 
 
-def _pump_params(params_file: str | None, param_sets: ParamSets = ()) -> PumpParams:
+def _pump_params(params_file: str | None, param_sets: SetPairs = ()) -> PumpParams:
     return rig_pump(params_file, param_sets)
 
 
@@ -158,6 +158,8 @@ def _fc_initial(fc: FlowCompensator, oil: Oil, q_in: float, x0: float, p_u: floa
     return np.array([p_u + dp, p_u, x0, 0.0, p_u, 0.0, math.log(area)])
 
 
+#: the FC manifold rigs (§6.3) hold the flow compensator alone: they read its parameters only
+FC_MANIFOLD = ("fc.",)
 #: the FC manifold rigs set the spring screw R as on the bench of §6.3.2 (20 bar crack)
 BENCH_SETTING_R = {"fc.preload_shift": "the bench setting R of §6.3.2, which this rig sets "
                                        "(0 mm); another spring: --params FILE"}
@@ -168,10 +170,10 @@ BENCH_SETTING_R = {"fc.preload_shift": "the bench setting R of §6.3.2, which th
      params={"q-in-lpm": (float, 10.0, "inlet flow, l/min", (0.1, 100.0)),
              "x-mm": (float, 4.2, "spool position to hold, mm (3.9-4.7)", (0.0, 4.8)),
              "t-end-s": (float, 3.0, "simulated time, s", (0.5, 600.0))},
-     fixed=BENCH_SETTING_R)
+     fixed=BENCH_SETTING_R, reads=FC_MANIFOLD)
 def fc_steady(q_in_lpm: float = 10.0, x_mm: float = 4.2, t_end_s: float = 3.0,
               params_file: str | None = None,
-              param_sets: ParamSets = ()) -> RigResult:
+              param_sets: SetPairs = ()) -> RigResult:
     """Steady test of the FC (§6.3.3, Fig. 7.1): the load throttle is trimmed until the
     spool rests at ``x_mm``; returns ``dp_bar`` (P - LS) and ``q_out_lpm`` (line I)."""
     params = _pump_params(params_file, param_sets).replace(fc__preload_shift=0.0)  # bench setting R
@@ -226,11 +228,11 @@ def _check_step_fits(t_step: float, t_hold: float, rise: float, t_end: float) ->
              "rise-ms": (float, 200.0, "rise and fall time of the bench relief, ms",
                          (1.0, 10000.0)),
              "t-end-s": (float, 9.0, "simulated time, s", (0.5, 600.0))},
-     fixed=BENCH_SETTING_R)
+     fixed=BENCH_SETTING_R, reads=FC_MANIFOLD)
 def fc_step(load_bar: float = 120.0, q_in_lpm: float = 10.0, base_bar: float = 30.0,
             t_step_s: float = 2.0, t_hold_s: float = 4.0, rise_ms: float = 200.0,
             t_end_s: float = 9.0, params_file: str | None = None,
-            param_sets: ParamSets = ()) -> RigResult:
+            param_sets: SetPairs = ()) -> RigResult:
     """Load pulse on line U (the bench relief downstream of the load throttle, §6.3.4):
     the spool first closes the intermediate edge, then P catches up and the spool
     returns to the critical opening; on the way down it opens wider (Fig. 7.6)."""
@@ -299,6 +301,12 @@ def pump_with_outlet_node(pump: MVP60, x_pump: ca.SX, p_s: ca.SX, u_rest: list,
     return dx, dp_s, out, powers
 
 
+#: pump-destroke runs the pump without its regulator (the MC10T drives the control piston):
+#: it reads the swash plate, control piston and pump groups, and the FC's discharge
+#: coefficient, which the pump's leakage orifice uses (PumpParams.cd_max)
+DESTROKE_READS = ("pump.", "swash.", "control.", "fc.cd_max")
+
+
 @rig("pump-destroke", "control-piston pressure that starts to destroke the MVP 60 from "
      "full displacement (MC10T ramp test, §6.4.1, Table 7.6, eqs. 2.15/2.16)",
      params={"speed-rpm": (float, 1000.0, "shaft speed, r/min", (100.0, 3000.0)),
@@ -306,10 +314,11 @@ def pump_with_outlet_node(pump: MVP60, x_pump: ca.SX, p_s: ca.SX, u_rest: list,
              "ramp-bar-s": (float, 40.0, "ramp of the supply pressure to the control "
                                          "chamber, bar/s", (0.1, 1000.0)),
              "threshold-deg": (float, 0.25, "swash drop that marks the start, deg",
-                               (0.01, 10.0))})
+                               (0.01, 10.0))},
+     reads=DESTROKE_READS)
 def pump_destroke(speed_rpm: float = 1000.0, p_s_bar: float = 135.0, ramp_bar_s: float = 40.0,
                   threshold_deg: float = 0.25, params_file: str | None = None,
-                  param_sets: ParamSets = ()) -> RigResult:
+                  param_sets: SetPairs = ()) -> RigResult:
     """Second/third test configuration of §6.4.1: both compensators replaced by a manifold,
     the control chamber supplied through a 1.5 mm feed from a ramped pressure and bled to
     tank by the 1 mm restrictor; the outlet held at ``p_s`` by the bench relief. The
@@ -418,11 +427,12 @@ def _edge_delays(t, cmd, y, freq, rising: bool, n_last: int = 2) -> float:
                            (100.0, 3000.0)),
              "load-bar": (float, 100.0, "bench relief on the outlet, bar (assumed)",
                           (5.0, 300.0)),
-             "periods": (int, 4, "switching periods simulated", (2, 200))})
+             "periods": (int, 4, "switching periods simulated", (2, 200))},
+     reads=("pump",))
 def pump_frequency(mode: str = "destroke", freq_hz: float = 1.0, speed_rpm: float = 1000.0,
                    load_bar: float = 100.0, periods: int = 4,
                    params_file: str | None = None,
-                   param_sets: ParamSets = ()) -> RigResult:
+                   param_sets: SetPairs = ()) -> RigResult:
     """The frequency rig of §6.4.3 with the full pump (FC + PC): ``amplitude_ratio`` =
     swash swing / 21 deg over the last period; ``delay_ms`` from the command edge of
     ``mode`` to the swash crossing the middle of its swing; ``phase_deg = -360 F delay``."""
@@ -523,10 +533,11 @@ def standby_run(params: PumpParams, oil: Oil, speed: float, t_end: float,
              "t-end-s": (float, 8.0, "simulated time, s (the last second is averaged)",
                          (2.0, 600.0)),
              "p-ls-bar": (float, 100.0, "LS pressure of the regulating point compared, bar",
-                          (0.0, 230.0))})
+                          (0.0, 230.0))},
+     reads=("pump",))
 def pump_standby(speed_rpm: float = 1000.0, t_end_s: float = 8.0, p_ls_bar: float = 100.0,
                  params_file: str | None = None,
-                 param_sets: ParamSets = ()) -> RigResult:
+                 param_sets: SetPairs = ()) -> RigResult:
     """``standby_bar``: mean outlet pressure over the last second of the run (``_ptp`` its
     swing); ``standby_static_bar``: the same from :func:`regulated_point` (rates zero);
     ``floor_bar``: :func:`standby_floor`, below which no FC setting can go;

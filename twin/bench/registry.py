@@ -47,8 +47,11 @@ class RigSpec:
     help: str
     func: Callable[..., RigResult]
     params: dict[str, ParamDecl] = field(default_factory=dict)
-    #: parameter file keys the rig sets itself (``--set`` refuses them), with why
+    #: parameter file keys the rig sets itself (``--set`` refuses them), with what sets them
     fixed: dict[str, str] = field(default_factory=dict)
+    #: what of the parameter files the rig reads (files ``pump``/``valve``, groups ``fc.``,
+    #: keys): ``--set`` refuses anything else, which the rig would ignore; empty: both files
+    reads: tuple[str, ...] = ()
 
     def defaults(self) -> dict[str, Any]:
         return {_ident(k): v[1] for k, v in self.params.items()}
@@ -74,15 +77,16 @@ def _flag(name: str) -> str:
 
 
 def rig(name: str, help: str, params: dict[str, ParamDecl] | None = None,
-        fixed: dict[str, str] | None = None):
+        fixed: dict[str, str] | None = None, reads: tuple[str, ...] = ()):
     """Decorator: register a rig ``name``; ``params`` = ``{flag: (type, default, help)}``,
     optionally with a fourth element ``(lowest, highest)`` (see :data:`ParamDecl`);
-    ``fixed``: parameter file keys the rig sets itself, with why (see :class:`RigSpec`)."""
+    ``fixed`` and ``reads``: what ``--set`` may change (see :class:`RigSpec`)."""
 
     def register(func: Callable[..., RigResult]) -> Callable[..., RigResult]:
         if name in _RIGS and _RIGS[name].func is not func:
             raise ValueError(f"rig {name!r} registered twice")
-        _RIGS[name] = RigSpec(name, help, func, dict(params or {}), dict(fixed or {}))
+        _RIGS[name] = RigSpec(name, help, func, dict(params or {}), dict(fixed or {}),
+                              tuple(reads))
         return func
 
     return register
@@ -139,8 +143,10 @@ def run_rig(name: str, params_file: str | None = None, sets: Sequence[str] = (),
             raise TwinInputError("this rig takes no parameter values", field="--set")
         from twin.bench.parameters import parse_rig_sets  # noqa: PLC0415
 
-        args["param_sets"] = parse_rig_sets(sets, spec.fixed)
+        args["param_sets"] = parse_rig_sets(sets, spec.fixed, spec.reads)
     result = spec.func(**args)
+    if sets:  # the figures say what they were computed with
+        result.notes.append("--set " + ", ".join(f"{k}={v}" for k, v in args["param_sets"]))
     _note_missing_figures(result)
     return result
 

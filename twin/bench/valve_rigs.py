@@ -24,7 +24,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from twin.bench.parameters import ParamSets, rig_pump, rig_values
+from twin.bench.parameters import SetPairs, rig_pump, rig_values
 from twin.bench.registry import rig
 from twin.errors import TwinInputError
 from twin.hydraulics.circuit import (
@@ -47,7 +47,7 @@ SETTLE_S = 1.0  # rest at the start of every rig (pump to stand-by)
 
 
 @lru_cache(maxsize=16)
-def _circuit(spec: CircuitSpec, params_file: str | None, param_sets: ParamSets = ()
+def _circuit(spec: CircuitSpec, params_file: str | None, param_sets: SetPairs = ()
              ) -> Circuit:
     """The rig's circuit: the valve of ``params_file`` (None: bundled) and, on a pump supply,
     the bundled pump, each with the values of ``param_sets`` (``--set``)."""
@@ -112,11 +112,12 @@ def _energy_scalars(circuit: Circuit, traj: Trajectory) -> dict[str, float]:
              "p-relief-bar": (float, 200.0, "bench relief on the inlet, bar", (5.0, 320.0)),
              "p-peak-bar": (float, 250.0, "pressure peak on the work port (test peak), bar",
                             (0.0, 320.0)),
-             "dt-ms": (float, 1.0, "fixed integration step, ms", (0.01, 5.0))})
+             "dt-ms": (float, 1.0, "fixed integration step, ms", (0.01, 5.0))},
+     reads=("valve",))
 def dpx_single(test: str = "ramp", port: str = "A", q_in_lpm: float = 40.0,
                p_load_bar: float = 100.0, p_relief_bar: float = 200.0,
                p_peak_bar: float = 250.0, dt_ms: float = 1.0,
-               params_file: str | None = None, param_sets: ParamSets = ()) -> RigResult:
+               params_file: str | None = None, param_sets: SetPairs = ()) -> RigResult:
     if test not in ("ramp", "peak", "ls"):
         raise TwinInputError(f"unknown test {test!r}", field="--test",
                              expected="ramp, peak or ls")
@@ -226,7 +227,7 @@ DUAL_HOLD_S = (2.5, 3.0)
 
 
 def dual_circuit(ls_bleed_mm: float | None = None, params_file: str | None = None,
-                 param_sets: ParamSets = ()) -> Circuit:
+                 param_sets: SetPairs = ()) -> Circuit:
     return _circuit(_spec("dpx-dual", "pump", [("source:A1", "tank"), ("tank", "source:B2")],
                           ls_bleed_mm), params_file, param_sets)
 
@@ -246,7 +247,7 @@ def dual_circuit(ls_bleed_mm: float | None = None, params_file: str | None = Non
 def dpx_dual(speed_rpm: float = 1000.0, p_load1_bar: float = 100.0, p_load2_bar: float = 50.0,
              peak: bool = False, ls_bleed_mm: float = 0.75, t_end_s: float = 10.0,
              dt_ms: float = 1.0, reference: bool = False,
-             params_file: str | None = None, param_sets: ParamSets = ()) -> RigResult:
+             params_file: str | None = None, param_sets: SetPairs = ()) -> RigResult:
     c = dual_circuit(ls_bleed_mm, params_file, param_sets)
     sched = dual_schedule(c, speed_rpm, p_load1_bar, p_load2_bar, peak)
     traj = _run(c, sched, t_end_s, dt_ms * 1e-3)
@@ -294,7 +295,7 @@ def dpx_dual(speed_rpm: float = 1000.0, p_load1_bar: float = 100.0, p_load2_bar:
 def pump_valve_margin(speed_rpm: float = 1000.0, p_load_bar: float = 100.0, points: int = 8,
                       hold_s: float = 1.5, ls_bleed_mm: float = 0.75, dt_ms: float = 1.0,
                       params_file: str | None = None,
-                      param_sets: ParamSets = ()) -> RigResult:
+                      param_sets: SetPairs = ()) -> RigResult:
     c = _circuit(_spec("pump-valve-margin", "pump", [("source:A", "tank")], ls_bleed_mm),
                  params_file, param_sets)
     full = _full_pilot(c)
