@@ -59,6 +59,7 @@ from twin.hydraulics.pump import PumpParams, load_pump
 from twin.hydraulics.valve import ValveParams, load_dpx100
 from twin.io import topics as tp
 from twin.io.field import FieldLog
+from twin.io.sim_log import override_attachment
 from twin.scenario import ENGINE_RPM_RANGE, FUNCTIONS, MAX_DURATION_S, parameter_overrides
 
 #: Port pressure (Pa) given to a working port whose pressure the field log does not carry.
@@ -813,7 +814,8 @@ FIELD_ATTACHMENT_PREFIX = "field/"
 
 
 def write_replay_log(result: ReplayResult, path: str | Path, *, field_path: str | Path,
-                     pump: PumpParams | None = None, valve: ValveParams | None = None
+                     pump: PumpParams | None = None, valve: ValveParams | None = None,
+                     scenario: Any = None
                      ) -> dict[str, int]:
     """Write ``result`` as a twin run log (MCAP) with the field log attached.
 
@@ -832,6 +834,7 @@ def write_replay_log(result: ReplayResult, path: str | Path, *, field_path: str 
         attachments["pump.toml"] = ("application/toml", pump.source.text.encode())
     if valve is not None:
         attachments["valve.toml"] = ("application/toml", valve.params.text.encode())
+    attachments |= override_attachment(scenario)  # the files' text lacks the scenario's values
     meta = {"kind": "replay", "replay.field_source": str(field_path),
             "replay.time_origin_s": repr(origin), "replay.notes": json.dumps(result.notes),
             "replay.gaps": json.dumps(result.gaps), "replay.wall_s": repr(result.wall_s),

@@ -363,3 +363,25 @@ def test_ctrl_c_during_the_full_model_build_stops_the_replay(tmp_path, capsys,
     assert out.read_bytes() == b"an earlier replay"
     assert "interrupted" in capsys.readouterr().err
     assert not list(tmp_path.glob("*.part"))
+
+
+def test_a_hydraulic_replay_keeps_the_scenarios_parameter_overrides(tmp_path):
+    """The replay log attaches the pump file's own text: the scenario's pump_overrides go
+    in parameter_overrides.json beside it, so that twin report marks the replay's margin."""
+    import json as _json  # noqa: PLC0415
+
+    from twin.analysis.run_report import pump_marks  # noqa: PLC0415
+
+    lines = SAMPLE.read_text().splitlines()
+    header = [i for i, line in enumerate(lines) if not line.startswith("#")][0]
+    short = tmp_path / "short.csv"
+    short.write_text("\n".join(lines[: header + 1 + 100]) + "\n")  # 0.5 s
+    scenario = tmp_path / "moved.toml"
+    scenario.write_text(SCENARIO.read_text() + '\n[circuit.pump_overrides]\n'
+                        'fc.preload_shift = "-0.33 mm"\n')
+    out = tmp_path / "moved.mcap"
+    assert main(["replay", str(short), "-o", str(out), "--scenario", str(scenario)]) == 0
+    log = RunLog.open(out)
+    record = _json.loads(log.attachments["parameter_overrides.json"].data)
+    assert record == {"pump": {"fc": {"preload_shift": "-0.33 mm"}}}
+    assert pump_marks(log).margin_pa / 1e5 == pytest.approx(12.4, abs=0.1)

@@ -159,15 +159,15 @@ def _run_pump_overrides(log: RunLog) -> dict[str, tuple[Any, str]]:
     """The pump values the run changed (``parameter_overrides.json`` of the log, written by
     twin.io.sim_log), in SI; none for a log without it or one that cannot be read."""
     from twin.hydraulics.pump import PUMP_SCHEMA
-    from twin.io.sim_log import PARAMETER_OVERRIDES
     from twin.params import parse_overrides
 
-    attachment = log.attachments.get(PARAMETER_OVERRIDES)
+    attachment = log.attachments.get(tp.PARAMETER_OVERRIDES)
     if attachment is None:
         return {}
     try:
         entries = json.loads(attachment.data.decode()).get("pump", {})
-        return parse_overrides(entries, PUMP_SCHEMA, file=PARAMETER_OVERRIDES, field="pump")
+        return parse_overrides(entries, PUMP_SCHEMA, file=tp.PARAMETER_OVERRIDES,
+                               field="pump")
     except (UnicodeDecodeError, ValueError, AttributeError, TwinInputError):
         return {}  # not this version's record: the attached file's values are shown
 
@@ -324,9 +324,13 @@ def page_html(log: RunLog, figs: dict[str, float | int | None], marks: PumpMarks
               missing: list[str], pngs: list[str]) -> str:
     """The report's HTML page: metadata, figures, settings, what is missing, the plots."""
     esc = html.escape
-    shown = {"overrides": "none"} | log.metadata  # twin run writes the key only with --set
+    shown = {"overrides": "none"} | log.metadata  # the --set ones: written only with --set
     meta = "".join(f"<tr><th>{esc(label)}</th><td>{esc(shown[key])}</td></tr>"
                    for key, label in METADATA_SHOWN.items() if key in shown)
+    record = log.attachments.get(tp.PARAMETER_OVERRIDES)
+    if record is not None:  # the scenario's own overrides, beside the --set ones above
+        text = record.data.decode(errors="replace")
+        meta += f"<tr><th>parameter overrides</th><td><pre>{esc(text)}</pre></td></tr>"
     status = (log.run_end or {}).get("status", "recovered" if log.recovered else "unknown")
     meta += f"<tr><th>status</th><td>{esc(status)}</td></tr>"
     table = "".join(f"<tr><th>{esc(k)}</th><td>{_fmt(v)}</td></tr>" for k, v in figs.items())

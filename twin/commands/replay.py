@@ -88,7 +88,8 @@ def execute(args: argparse.Namespace) -> int:
                                                 ls_bleed_diameter=rp.ls_bleed_of(scenario))
             result = rp.replay(log, model=model, log_rate_hz=args.log_rate,
                                engine_rpm=args.engine_rpm)
-            rp.write_replay_log(result, tmp, field_path=field, pump=pump, valve=valve)
+            rp.write_replay_log(result, tmp, field_path=field, pump=pump, valve=valve,
+                                scenario=scenario)
     from twin.io.reader import RunLog
 
     counts = {t: info.message_count for t, info in RunLog.open(out).topics.items()}

@@ -71,10 +71,7 @@ def _attachments(model: Any) -> dict[str, tuple[str, bytes]]:
     for ps in _param_sets(model):
         if ps is not None and ps.file:
             out[Path(ps.file).name] = ("application/toml", Path(ps.file).read_bytes())
-    overrides = parameter_overrides_of(model.scenario)
-    if overrides:
-        out[PARAMETER_OVERRIDES] = ("application/json", json.dumps(
-            overrides, indent=1, sort_keys=True, default=str).encode())
+    out |= override_attachment(model.scenario)
     for name in ("cylinders.toml", "oil.toml", "soils.toml", "soil_contact.toml"):
         p = data_path(name)
         if p.is_file() and name not in out:
@@ -82,9 +79,6 @@ def _attachments(model: Any) -> dict[str, tuple[str, bytes]]:
     return out
 
 
-#: the attachment with the values a run changed in its parameter files (by file: pump, valve,
-#: machine; entries as the scenario wrote them): the attached files are the files' own text
-PARAMETER_OVERRIDES = "parameter_overrides.json"
 
 
 def parameter_overrides_of(scenario: Any) -> dict[str, Any]:
@@ -96,6 +90,16 @@ def parameter_overrides_of(scenario: Any) -> dict[str, Any]:
                "valve": scenario.circuit.valve_overrides,
                "machine": scenario.machine.overrides}
     return {k: v for k, v in entries.items() if v}
+
+
+def override_attachment(scenario: Any) -> dict[str, tuple[str, bytes]]:
+    """``parameter_overrides.json`` of a scenario's overrides (:func:`parameter_overrides_of`)
+    as a log attachment; nothing without overrides."""
+    overrides = parameter_overrides_of(scenario)
+    if not overrides:
+        return {}
+    return {tp.PARAMETER_OVERRIDES: ("application/json", json.dumps(
+        overrides, indent=1, sort_keys=True, default=str).encode())}
 
 
 def _param_sets(model: Any) -> list[Any]:

@@ -144,3 +144,7 @@ def excavator_topics(*, joints: Sequence[str], cylinders: Sequence[str],
     topics |= {SOIL: SOIL_STATE, TERRAIN: terrain_topic(terrain_points),
                OPERATOR: operator_topic(sections), ENERGY: energy_topic(losses)}
     return topics
+
+#: the log attachment with the values a run changed in its parameter files (by file: pump,
+#: valve, machine; entries as the scenario wrote them), beside the files' own text
+PARAMETER_OVERRIDES = "parameter_overrides.json"
