@@ -35,6 +35,8 @@ from twin.viz.recording import (
     nice_ceil,
     scene_bounds,
     section_triangles,
+    swing_at,
+    swing_turn,
 )
 
 
@@ -215,6 +217,28 @@ def test_cylinder_sizes_from_the_machine_file() -> None:
         pytest.approx((BOOM.bore, BOOM.rod, BOOM.stroke, BOOM.min_length))
     assert sizes["bucket"].stroke == pytest.approx(0.680)
     assert all(s.piston_offset > 0 for s in sizes.values())
+
+
+def test_the_runs_machine_overrides_resize_the_drawn_cylinders() -> None:
+    """parameter_overrides.json's machine entries on top of the attached file's sizes."""
+    text = bundled_path("urdf", "es850zt.machine.toml").read_bytes()
+    sizes = cylinder_geometry(text, {"cylinders": {"boom": {"bore": "120 mm"}}})
+    assert sizes["boom"].bore == pytest.approx(0.120, rel=1e-15)
+    assert sizes["boom"].rod == pytest.approx(BOOM.rod)
+    assert sizes["arm"] == cylinder_geometry(text)["arm"]
+
+
+def test_the_soil_section_turns_with_the_swing() -> None:
+    """The profile runs forward from the swing axis in the working plane: at 90 deg of
+    swing a point 5 m forward, 0.45 m to the side is drawn at (-0.45, 5)."""
+    from twin.results import TimeSeries  # noqa: PLC0415
+
+    joints = TimeSeries(np.array([0.0, 2.0]))
+    joints.add("q_swing_rad", [0.0, np.pi], "rad")
+    assert swing_at({"/joints": joints}, np.array([1.0]))[0] == pytest.approx(np.pi / 2)
+    assert list(swing_at({}, np.array([1.0, 2.0]))) == [0.0, 0.0]
+    point = np.array([5.0, 0.45, -0.2]) @ swing_turn(np.pi / 2).T
+    assert point == pytest.approx([-0.45, 5.0, -0.2], abs=1e-15)
 
 
 def test_soil_section_fills_the_area_under_the_profile() -> None:

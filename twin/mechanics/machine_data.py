@@ -82,7 +82,8 @@ class MachineData:
     digest: str
 
 
-def _schema(cylinder_names: list[str]) -> dict[str, Spec]:
+def schema_for(cylinder_names: list[str]) -> dict[str, Spec]:
+    """The keys of a machine data file with these cylinders."""
     schema = {"loop.frame_a": _TEXT, "loop.frame_b": _TEXT, "loop.passive_joints": _TEXT,
               "frames.tip": _TEXT, "frames.swing_joint": _TEXT}
     for name in cylinder_names:
@@ -101,7 +102,7 @@ def machine_data_schema(path: str | Path) -> dict[str, Spec]:
     """The keys a machine data file may hold (its cylinders' fields follow its own
     ``[cylinders.<name>]`` tables); TwinInputError if the file has none."""
     path = Path(path)
-    return _schema(_cylinder_names(read_toml(path)[1], path))
+    return schema_for(_cylinder_names(read_toml(path)[1], path))
 
 
 def _cylinder_names(doc: Mapping[str, Any], path: Path) -> list[str]:
@@ -121,7 +122,7 @@ def load_machine_data(path: str | Path,
     path = Path(path)
     text, doc = read_toml(path)
     names = _cylinder_names(doc, path)
-    ps = parse_params(doc, _schema(names), file=str(path), text=text)
+    ps = parse_params(doc, schema_for(names), file=str(path), text=text)
     if values:
         ps = ps.with_values(values)
     file = str(path)

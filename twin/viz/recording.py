@@ -26,18 +26,34 @@ anyway); plots keep every sample. All data go through ``send_columns``.
 
 from __future__ import annotations
 
+import json
 import math
 import tempfile
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import rerun as rr
 
 from twin import units
+from twin.errors import TwinInputError
 from twin.io.reader import FrameTrack, RunLog
-from twin.io.topics import ANCHOR_A, ANCHOR_B, CYLINDER_PREFIX, SOIL, TERRAIN, TIP, TIP_FORCE
+from twin.io.topics import (
+    ANCHOR_A,
+    ANCHOR_B,
+    CYLINDER_PREFIX,
+    JOINTS,
+    PARAMETER_OVERRIDES,
+    SOIL,
+    TERRAIN,
+    TIP,
+    TIP_FORCE,
+)
+from twin.mechanics.machine_data import schema_for
+from twin.params import parse_overrides
 from twin.results import TimeSeries
 from twin.viz.blueprint import TIMELINE, WORLD, SeriesPlan
 
@@ -247,14 +263,21 @@ class CylinderGeometry:
         return max(self.barrel_length - self.stroke - GLAND_M, 0.0)
 
 
-def cylinder_geometry(machine_toml: bytes) -> dict[str, CylinderGeometry]:
+def cylinder_geometry(machine_toml: bytes, overrides: Mapping[str, Any] | None = None
+                      ) -> dict[str, CylinderGeometry]:
     """``[cylinders.<name>]`` sizes (bore, rod, stroke, min_length with their units) of a
-    machine file (``*.machine.toml``, attached to the log by the run)."""
+    machine file (``*.machine.toml``, attached to the log by the run), with the run's
+    ``[machine.overrides]`` (as ``parameter_overrides.json`` keeps them) on top."""
     data = tomllib.loads(machine_toml.decode())
+    names = list(data.get("cylinders", {}))
+    changed = parse_overrides(overrides or {}, schema_for(names), file=PARAMETER_OVERRIDES,
+                              field="machine")
     out = {}
     for name, table in data.get("cylinders", {}).items():
         si = {k: units.to_si(float(table[k]["value"]), table[k]["unit"])
               for k in ("bore", "rod", "stroke", "min_length")}
+        si |= {k: changed[f"cylinders.{name}.{k}"][0] for k in si
+               if f"cylinders.{name}.{k}" in changed}
         out[name] = CylinderGeometry(**si)
     return out
 
@@ -266,9 +289,12 @@ def log_cylinder_geometry(log: RunLog, contents: RecordingContents) -> dict[str,
                    None)
     if machine is None:
         return {}
+    record = log.attachments.get(PARAMETER_OVERRIDES)
     try:
-        return cylinder_geometry(machine.data)
-    except (ValueError, KeyError, TypeError) as exc:  # tomllib's errors are ValueErrors
+        overrides = json.loads(record.data).get("machine") if record is not None else None
+        return cylinder_geometry(machine.data, overrides)
+    except (ValueError, KeyError, TypeError, AttributeError, TwinInputError) as exc:
+        # tomllib's and json's errors are ValueErrors
         contents.notes.append(f"cylinders not to scale: {machine.name}: "
                               f"{type(exc).__name__}: {exc}")
         return {}
@@ -388,22 +414,41 @@ def log_terrain(rec: rr.RecordingStream, series: dict[str, TimeSeries],
     strips = np.stack([x, np.full_like(x, SECTION_Y_M), z], axis=2)  # (messages, points, 3)
     profiles = [s[np.isfinite(s).all(axis=1)] for s in strips]
     z_base = min(0.0, float(np.nanmin(z))) - SECTION_DEPTH_M
+    # the profile runs forward from the swing axis in the working plane (twin.cosim
+    # _soil_force): drawn turned with the swing at each profile's time, under the bucket
+    turns = [swing_turn(a) for a in swing_at(series, ts.time)]
     profile = f"{WORLD}/terrain/profile"
     initial = f"{WORLD}/terrain/initial"
     section = f"{WORLD}/terrain/section"
     for entity in (profile, initial, section):
         _in_world(rec, entity)
+    triangles = [section_triangles(p, z_base, SECTION_Y_M) @ r.T
+                 for p, r in zip(profiles, turns, strict=True)]
+    profiles = [p @ r.T for p, r in zip(profiles, turns, strict=True)]
     rec.log(initial, rr.LineStrips3D([profiles[0]], colors=[120, 120, 120], radii=0.01),
             static=True)
     rec.log(profile, rr.LineStrips3D.from_fields(colors=[200, 150, 90], radii=0.02), static=True)
     rec.send_columns(profile, indexes=sim_time(ts.time), columns=rr.LineStrips3D.columns(
         strips=profiles).partition([1] * len(profiles)))
-    triangles = [section_triangles(p, z_base, SECTION_Y_M) for p in profiles]
     rec.log(section, rr.Mesh3D.from_fields(albedo_factor=[110, 78, 45],
                                            face_rendering="DoubleSided"), static=True)
     rec.send_columns(section, indexes=sim_time(ts.time), columns=rr.Mesh3D.columns(
         vertex_positions=np.concatenate(triangles)).partition([len(t) for t in triangles]))
     contents.entities_3d += [profile, initial, section]
+
+
+def swing_at(series: dict[str, TimeSeries], times: np.ndarray) -> np.ndarray:
+    """The swing angle (rad) at ``times`` (s) from ``/joints``; 0 without it."""
+    joints = series.get(JOINTS)
+    if joints is None or "q_swing_rad" not in joints or joints.time.size == 0:
+        return np.zeros(len(times))
+    return np.interp(times, joints.time, joints["q_swing_rad"])
+
+
+def swing_turn(angle: float) -> np.ndarray:
+    """Rotation (3 x 3) about the vertical swing axis by ``angle`` (rad)."""
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def section_triangles(profile: np.ndarray, z_base: float, y: float) -> np.ndarray:
