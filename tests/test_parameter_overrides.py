@@ -240,3 +240,16 @@ def test_a_bad_machine_override_names_the_scenario_and_the_field(entries, field,
         TwinModel.from_scenario(sc, str(TABLE), compile=False)
     assert (err.value.file, err.value.field) == (str(TABLE), f"machine.overrides.{field}")
     assert says in err.value.problem
+
+
+def test_an_override_written_as_a_table_can_be_set_by_value(tmp_path, capsys):
+    """A scenario's { value = 230, unit = "bar" } override is one value: --set replaces it."""
+    text = TABLE.read_text() + ('\n[circuit.pump_overrides]\n'
+                                'pc.setting = { value = 230, unit = "bar", source = "ours" }\n'
+                                'pc.spring_force_at_setting = "560.3 N"\n')
+    scenario = tmp_path / "cut.toml"
+    scenario.write_text(text)
+    from twin.sweep import scenario_with  # noqa: PLC0415
+
+    sc, _ = scenario_with(scenario, ["circuit.pump_overrides.pc.setting=220 bar"])
+    assert parameter_overrides(sc).pump["pc.setting"][0] == pytest.approx(220e5)

@@ -186,6 +186,12 @@ def with_values(doc: Mapping[str, Any], values: Mapping[str, Any], *,
     return out
 
 
+def _one_parameter(node: Any) -> bool:
+    """A parameter override written as an inline table (``{ value = 230, unit = "bar" }``):
+    one value, which a ``"VALUE UNIT"`` may replace (twin.params.parse_overrides)."""
+    return isinstance(node, dict) and "value" in node and "unit" in node
+
+
 def _set(doc: dict, key: str, value: Any, where: str) -> None:
     node: Any = doc
     path = field_path(key, f"{where} {key}")
@@ -195,7 +201,7 @@ def _set(doc: dict, key: str, value: Any, where: str) -> None:
             raise TwinInputError("a part of the path is not a table", field=key,
                                  expected="a path through tables to one value")
         if index is None and last:
-            if isinstance(node.get(name), dict | list):
+            if isinstance(node.get(name), dict | list) and not _one_parameter(node[name]):
                 raise TwinInputError("is a table or a list, not a single value", field=key,
                                      expected="a field holding one value")
             node[name] = value

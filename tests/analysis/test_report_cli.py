@@ -291,3 +291,18 @@ def test_the_margin_mark_follows_the_runs_pump_overrides(tmp_path, table_run):
     per_mm = (9950.0 + 72450.0) / (np.pi / 4 * 7e-3 ** 2)  # Pa per m of preload
     assert bundled.margin_pa - marks.margin_pa == pytest.approx(per_mm * 0.216e-3, rel=1e-5)
     assert "pump_overrides (fc.preload_shift)" in marks.source
+
+
+def test_force_removes_an_earlier_reports_plot_this_log_has_none_of(tmp_path, capsys):
+    """A soil run's report replaced by one of a run without soil: no stale soil.png."""
+    soil_log = tmp_path / "synthetic.mcap"
+    write_synthetic_run(soil_log, duration_s=0.2, rate_hz=100.0)
+    out = tmp_path / "rep"
+    assert main(["report", str(soil_log), "-o", str(out)]) == 0
+    assert (out / "soil.png").is_file()
+    (out / "notes.txt").write_text("mine")  # not a report file: kept
+    plain = write_pump_and_boom(tmp_path / "pump.mcap", [17.0, 18.0], [0.0, 0.01])
+    assert main(["report", str(plain), "-o", str(out), "--force"]) == 0
+    capsys.readouterr()
+    assert not (out / "soil.png").exists()
+    assert (out / "notes.txt").read_text() == "mine"

@@ -15,7 +15,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 from twin.errors import TwinInputError
-from twin.outputs import check_folder, make_folder, part_path, put_if_absent
+from twin.outputs import check_folder, fresh_part_path, make_folder, put_if_absent
 
 INDEX = "index.html"
 #: what a refused folder is asked to be instead, when the command has no --force
@@ -50,7 +50,9 @@ def write_report_files(out: Path, writers: Mapping[str, Callable[[Path], object]
     try:
         make_folder(out, field=field)
         for final, writer in zip(finals, writers.values(), strict=True):
-            parts.append(part_path(final))  # before drawing: a half-drawn file is removed too
+            # named before drawing, so that a half-drawn file is removed too; earlier
+            # writers' leftovers (a killed report) are cleared
+            parts.append(fresh_part_path(final))
             writer(parts[-1])
         for part, final in zip(parts, finals, strict=True):
             _rename(part, final, force=force, field=field, expected=expected)

@@ -278,6 +278,11 @@ def _all_series(ch: RunChannels) -> list[TimeSeries]:
 
 # -- writing -----------------------------------------------------------------------------
 
+#: every PNG a report can draw (:func:`planned_files` picks those the log has data for)
+REPORT_PNGS = frozenset({"hydraulics.png", "motion.png", "flows.png", "energy.png",
+                         "soil.png"})
+
+
 def planned_files(ch: RunChannels) -> dict[str, Callable[..., None]]:
     """PNG name -> its drawing function ``draw(ch, marks, path)``, for what the log has."""
     from twin.analysis import run_plots as rp
@@ -317,6 +322,9 @@ def write_run_report(log: RunLog, out_dir: str | Path, *, force: bool = False,
     writers: dict[str, Callable[[Path], object]] = {n: png(d) for n, d in drawers.items()}
     writers[INDEX] = page
     files = write_report_files(out, writers, field=field, force=force, expected=REMEDY)
+    if force:  # an earlier report's plot this log has none of would sit beside the new page
+        for name in sorted(REPORT_PNGS - set(drawers)):
+            (out / name).unlink(missing_ok=True)
     return RunReport(files[-1], files, figs, marks, ch.missing)
 
 
