@@ -82,6 +82,26 @@ def test_the_log_records_the_overrides_as_twin_run_set_does(tmp_path):
     assert api.metadata["param_hash"] == cli.metadata["param_hash"]
 
 
+def test_a_value_with_a_unit_is_recorded_alike_and_ready_for_a_shell(tmp_path):
+    """"-0.33 mm" (a parameter override) is typed bare on the command line: the API records
+    it so too (same param_hash), and overrides.txt quotes it for a shell."""
+    import shlex
+
+    from twin.cli import main
+    from twin.io.reader import RunLog
+
+    key = "circuit.pump_overrides.fc.preload_shift"
+    api_log, cli_log = tmp_path / "api.mcap", tmp_path / "cli.mcap"
+    run(TABLE_7_10, duration_s=0.01, overrides={key: "-0.33 mm"}, log=api_log)
+    assert main(["run", str(TABLE_7_10), "-o", str(cli_log), "--duration-s", "0.01", "--quiet",
+                 "--set", f"{key}=-0.33 mm"]) == 0
+    api, cli = RunLog.open(api_log), RunLog.open(cli_log)
+    line = api.attachments["overrides.txt"].data.decode()
+    assert line == cli.attachments["overrides.txt"].data.decode() == f"--set '{key}=-0.33 mm'\n"
+    assert shlex.split(line) == ["--set", f"{key}=-0.33 mm"]
+    assert api.metadata["param_hash"] == cli.metadata["param_hash"]
+
+
 def test_a_run_without_overrides_records_none(tmp_path):
     from twin.io.reader import RunLog
 

@@ -120,4 +120,4 @@ def bench(name: str, *, sets: Sequence[str] = (), params_file: str | Path | None
     from twin.bench.registry import run_rig  # noqa: PLC0415
 
     return run_rig(name, params_file=None if params_file is None else str(params_file),
-                   sets=list(sets), **flags)
+                   sets=[sets] if isinstance(sets, str) else list(sets), **flags)

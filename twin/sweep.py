@@ -445,9 +445,12 @@ def override_texts(values: Mapping[str, Any]) -> dict[str, str]:
 
 
 def _typed(value: Any) -> str:
-    """A string as a bare word when it reads back as itself (clay, not "clay"), else TOML."""
+    """The text of a value as ``--set`` takes it: a string bare when it reads back as itself
+    (clay, -0.33 mm; not "clay"), else TOML; so that the API and the command line record
+    one run alike."""
     value = _plain(value)
-    if isinstance(value, str) and _BARE_WORD.match(value) and _scalar(value, "") == value:
+    if isinstance(value, str) and (_BARE_WORD.match(value) or _QUANTITY.match(value)) \
+            and _scalar(value, "") == value:
         return value
     return _toml(value)
 

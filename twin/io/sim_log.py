@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import shlex
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -130,7 +131,7 @@ def override_record(overrides: Mapping[str, str]
     if not overrides:
         return {}, {}
     pairs = [f"{k}={v}" for k, v in overrides.items()]
-    text = "".join(f"--set {pair}\n" for pair in pairs)
+    text = "".join(f"--set {shlex.quote(pair)}\n" for pair in pairs)  # shell-pasteable
     return {"overrides": ", ".join(pairs)}, {"overrides.txt": ("text/plain", text.encode())}
 
 
