@@ -1,5 +1,6 @@
-"""Ctrl-C while CasADi builds a model: held until the build is done, then raised; and
-ignored while a log is closed.
+"""Ctrl-C while CasADi builds a model: held until the build is done, then raised; Ctrl-C
+and SIGTERM held while a sweep case's log and row are handed over; Ctrl-C ignored while a
+log is closed.
 
 A KeyboardInterrupt raised while CasADi's SWIG wrappers run can be swallowed by them (the
 second CLI audit saw 2 of 14 timed Ctrl-C during ``twin run``'s model build lost: the run then
@@ -21,17 +22,8 @@ def held_while_building() -> Iterator[None]:
 
     Only in the main thread (signal handlers cannot be set elsewhere: a Dask worker thread
     runs the block unchanged). An exception from the block itself goes first."""
-    if threading.current_thread() is not threading.main_thread():
+    with _held((signal.SIGINT,)):
         yield
-        return
-    caught: list[int] = []
-    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    if caught:
-        raise KeyboardInterrupt
 
 
 @contextmanager
@@ -40,13 +32,21 @@ def held_until_done() -> Iterator[None]:
     KeyboardInterrupt), inside the block; one that came is raised after it (main thread
     only, as above). For steps that must end together: a sweep case's log put in place and
     its row handed over, so that a stop cannot leave one without the other."""
+    with _held(tuple(sig for sig in (signal.SIGINT, signal.SIGTERM)
+                     if callable(signal.getsignal(sig)))):
+        yield
+
+
+@contextmanager
+def _held(signals: tuple[int, ...]) -> Iterator[None]:
+    """Record ``signals`` inside the block instead of acting on them; KeyboardInterrupt
+    after it if one came (main thread only)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     caught: list[int] = []
-    held = [sig for sig in (signal.SIGINT, signal.SIGTERM) if callable(signal.getsignal(sig))]
     previous = {sig: signal.signal(sig, lambda signum, frame: caught.append(signum))
-                for sig in held}
+                for sig in signals}
     try:
         yield
     finally:
