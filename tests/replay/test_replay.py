@@ -154,11 +154,17 @@ def test_pilot_operator_gives_signed_clipped_stroke_fractions():
     np.testing.assert_allclose(op.command(1.5, None, None), [0.0, 0.0, 1.0])
 
 
-def test_full_mode_runs_the_machine_on_a_slice_of_the_log(tmp_path):
+def _first_rows(tmp_path: Path, rows: int) -> Path:
+    """The sample log's header and first ``rows`` rows (5 ms each) as a new CSV."""
     lines = SAMPLE.read_text().splitlines()
     header = [i for i, line in enumerate(lines) if not line.startswith("#")][0]
     short = tmp_path / "short.csv"
-    short.write_text("\n".join(lines[: header + 1 + 300]) + "\n")  # 1.5 s
+    short.write_text("\n".join(lines[: header + 1 + rows]) + "\n")
+    return short
+
+
+def test_full_mode_runs_the_machine_on_a_slice_of_the_log(tmp_path):
+    short = _first_rows(tmp_path, 300)  # 1.5 s
     out = tmp_path / "full.mcap"
     assert main(["replay", str(short), "-o", str(out), "--mode", "full", "--scenario",
                  str(SCENARIO), "--soil", "none", "--log-rate", "200"]) == 0
@@ -372,10 +378,7 @@ def test_a_hydraulic_replay_keeps_the_scenarios_parameter_overrides(tmp_path):
 
     from twin.analysis.run_report import pump_marks  # noqa: PLC0415
 
-    lines = SAMPLE.read_text().splitlines()
-    header = [i for i, line in enumerate(lines) if not line.startswith("#")][0]
-    short = tmp_path / "short.csv"
-    short.write_text("\n".join(lines[: header + 1 + 100]) + "\n")  # 0.5 s
+    short = _first_rows(tmp_path, 100)  # 0.5 s
     scenario = tmp_path / "moved.toml"
     scenario.write_text(SCENARIO.read_text() + '\n[circuit.pump_overrides]\n'
                         'fc.preload_shift = "-0.33 mm"\n')
