@@ -253,3 +253,14 @@ def test_an_override_written_as_a_table_can_be_set_by_value(tmp_path, capsys):
 
     sc, _ = scenario_with(scenario, ["circuit.pump_overrides.pc.setting=220 bar"])
     assert parameter_overrides(sc).pump["pc.setting"][0] == pytest.approx(220e5)
+
+
+def test_a_machine_override_given_by_set_names_the_set(capsys, tmp_path):
+    """Machine overrides are checked when the model is built (their keys follow the machine
+    file): an error there names the --set too, as a scenario check's does."""
+    rc = main(["run", str(TABLE), "--set", "machine.overrides.cylinders.boom.bore=50 mm",
+               "-o", str(tmp_path / "r.mcap")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1
+    assert "--set machine.overrides.cylinders.boom.bore=50 mm: " in err
+    assert "rod 60 mm is not thinner than the bore 50 mm" in err

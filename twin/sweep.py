@@ -341,6 +341,16 @@ def _caused_by(field: str | None, keys: Iterable[str]) -> list[str]:
             or field.startswith((k + ".", k + "["))]
 
 
+def blamed_on_sets(exc: TwinInputError, file: str, texts: Mapping[str, str]
+                   ) -> TwinInputError:
+    """``exc`` laid to the ``--set`` that caused it, if one did (an error found when the
+    model is built, such as a ``[machine.overrides]`` key, names the --set as the scenario
+    checks do); else ``exc`` itself."""
+    if exc.file == file and _caused_by(exc.field, texts):
+        return _blamed(exc, file, texts)
+    return exc
+
+
 def _blamed(exc: TwinInputError, file: str, texts: Mapping[str, str]) -> TwinInputError:
     """``exc`` of one case, laid to the scenario and the --set values that caused it (all of
     the case's values when the field is none of them)."""

@@ -14,7 +14,6 @@ import math
 from pathlib import Path
 
 from twin.commands import jsonout
-from twin.commands.interrupts import held_while_building
 from twin.errors import TwinInputError
 from twin.resources import bundled_path
 
@@ -46,8 +45,8 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 def execute(args: argparse.Namespace) -> int:
     from twin.analysis.linear import linearise  # noqa: PLC0415 (CLI start-up stays fast)
-    from twin.commands.run import scenario_and_overrides  # noqa: PLC0415
-    from twin.cosim import TwinModel, simulate  # noqa: PLC0415
+    from twin.commands.run import built_model, scenario_and_overrides  # noqa: PLC0415
+    from twin.cosim import simulate  # noqa: PLC0415
     from twin.scenario import checked_duration  # noqa: PLC0415
 
     path = Path(args.scenario) if args.scenario else bundled_path("scenarios",
@@ -57,11 +56,10 @@ def execute(args: argparse.Namespace) -> int:
         raise TwinInputError(f"share {args.share:g}", field="--share", expected="0 < share <= 1")
     pairs = [_pair(text) for text in args.response]
     freqs = _freqs(args.freqs_hz)
-    sc, _ = scenario_and_overrides(path, args.set)
+    sc, overrides = scenario_and_overrides(path, args.set)
     # past the scenario's end too: the machine at rest after its cycle is a state to study
     checked_duration(args.at_s, sc.run.macro_step_ms, field="--at-s", file=path, what="time")
-    with held_while_building():  # a Ctrl-C here could be lost inside CasADi
-        model = TwinModel.from_scenario(sc, str(path))
+    model = built_model(sc, path, overrides)
     _check_names(model, args.hold, pairs)
     try:
         state, summary = simulate(model, duration=args.at_s)

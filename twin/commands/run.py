@@ -68,14 +68,11 @@ def _scenario_path(arg: str | None) -> Path:
 
 
 def execute(args: argparse.Namespace) -> int:
-    from twin.cosim import TwinModel  # noqa: PLC0415 (CLI start-up stays fast)
-
     path = _scenario_path(args.scenario)
     sc, overrides = scenario_and_overrides(path, args.set)
     duration = _checked_duration(args.duration_s, sc.run.duration_s, sc.run.macro_step_ms)
     out = None if args.no_log else _checked_output(Path(args.output), path)
-    with held_while_building():  # a Ctrl-C here could be lost inside CasADi
-        model = TwinModel.from_scenario(sc, str(path))
+    model = built_model(sc, path, overrides)
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
         summary, log = _run(model, duration, out, str(path), quiet=args.quiet or args.json,
@@ -118,6 +115,19 @@ def _unfinished_log_path(out: Path, status: str) -> Path:
     """Where the log of a run that did not complete goes: never onto ``out`` itself."""
     kind = "interrupted" if status == "interrupted" else "failed"
     return out.with_name(f"{out.stem}.{kind}{out.suffix}")
+
+
+def built_model(sc: Scenario, path: Path, overrides: dict[str, str]) -> TwinModel:
+    """The :class:`twin.cosim.TwinModel` of a scenario, built with Ctrl-C held (it could be
+    lost inside CasADi); an error a ``--set`` caused names that --set."""
+    from twin.cosim import TwinModel  # noqa: PLC0415 (CLI start-up stays fast)
+    from twin.sweep import blamed_on_sets  # noqa: PLC0415
+
+    try:
+        with held_while_building():
+            return TwinModel.from_scenario(sc, str(path))
+    except TwinInputError as exc:
+        raise blamed_on_sets(exc, str(path), overrides) from None
 
 
 def scenario_and_overrides(path: Path, sets: list[str]) -> tuple[Scenario, dict[str, str]]:
