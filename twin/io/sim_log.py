@@ -298,8 +298,9 @@ class RunRecorder:
         # the wedge's force in the world: its horizontal part turns with the swing
         # (twin.cosim._soil_force), the payload's weight is not soil force
         world = getattr(s, "tip_force_world", None)
-        fx, fy = (float(world[0]), float(world[1])) if tf is not None and world is not None \
-            else (0.0, 0.0)
+        # (+ 0.0: at swing 0 a negative f_x gives f_y = -0.0, logged as the 0.0 it is)
+        fx, fy = (float(world[0]), float(world[1]) + 0.0) \
+            if tf is not None and world is not None else (0.0, 0.0)
         fz = tf.fz if tf is not None else 0.0
         fill = c.fill
         cap = fill.bucket.heaped_capacity
