@@ -840,12 +840,12 @@ def _soil_force(model: TwinModel, s: TwinState) -> tuple[np.ndarray | None, floa
     s.tip_prev = p
     # lip plate: from the cutting edge back towards the pin, the bucket angle reversed
     lip = pose.bucket_angle + math.pi
-    fwd = pose.forward
-    tf = s.contact.step(pose.reach, float(p[2]), float(v @ fwd), float(v[2]), lip)
+    cx, cy, _ = pose.forward.tolist()  # floats: ~3 us less a step than numpy on 3-vectors
+    vx, vy, vz = v.tolist()
+    tf = s.contact.step(pose.reach, float(p[2]), vx * cx + vy * cy, vz, lip)
     s.tip_force = tf
     fz_payload = -s.contact.fill.weight
-    f = tf.fx * fwd
-    f[2] += tf.fz + fz_payload
+    f = np.array([tf.fx * cx, tf.fx * cy, tf.fz + fz_payload])
     s.tip_force_world = f
     return f, -float(f @ v)
 

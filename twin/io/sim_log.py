@@ -80,8 +80,6 @@ def _attachments(model: Any) -> dict[str, tuple[str, bytes]]:
     return out
 
 
-
-
 def parameter_overrides_of(scenario: Any) -> dict[str, Any]:
     """A scenario's ``[circuit] pump_overrides``/``valve_overrides`` and ``[machine]
     overrides`` as given (after any ``--set``), by file; empty without any."""

@@ -467,8 +467,11 @@ class Machine:
         tip_view, joint_view, forward, axis_view = self._tip_views
         tip = tip_view.copy()
         along = tip - joint_view
+        # the reach in Python floats: numpy's dot on 3-vectors costs ~3 us a step here
+        (tx, ty, _), (ax, ay, _), (fx, fy, _) = (tip.tolist(), axis_view.tolist(),
+                                                 forward.tolist())
         return TipPose(tip, math.atan2(float(along[2]), float(along @ forward)),
-                       float((tip - axis_view) @ forward), forward.copy())
+                       (tx - ax) * fx + (ty - ay) * fy, forward.copy())
 
     def loop_residual(self, q: ArrayLike) -> float:
         """Distance (m) between the two loop-closure frames, from frame kinematics."""
