@@ -58,7 +58,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario field by its dotted path, e.g. "
-                        "engine.speed_rpm=2000 or circuit.ls_bleed_mm=0.75; repeatable")
+                        "engine.speed_rpm=2000, circuit.ls_bleed_mm=0.75 or a parameter "
+                        "with its unit, circuit.pump_overrides.fc.preload_shift='-0.2 mm'; "
+                        "repeatable")
 
 
 def _scenario_path(arg: str | None) -> Path:

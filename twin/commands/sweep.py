@@ -37,8 +37,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help="scenario TOML, the base of every case")
     p.add_argument("--set", action="append", dest="sets", required=True,
                    metavar="KEY=V1,V2,...",
-                   help="a scenario field (dotted path, e.g. circuit.ls_bleed_mm) and its "
-                        "values (TOML numbers or strings); repeat for more fields")
+                   help="a scenario field (dotted path, e.g. circuit.ls_bleed_mm, or "
+                        "circuit.pump_overrides.fc.preload_shift with values such as -0.2 mm) "
+                        "and its values (TOML numbers or strings); repeat for more fields")
     p.add_argument("--zip", action="store_true",
                    help="pair the --set lists element-wise instead of the full grid")
     p.add_argument("-o", "--output", required=True, help="the table of the cases (CSV)")
