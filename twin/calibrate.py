@@ -44,7 +44,7 @@ import datetime as _dt
 import math
 import re
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -494,6 +494,42 @@ def rewrite_parameters(text: str, fitted: dict[str, tuple[float, float]], log_na
     return text
 
 
+def rewrite_values(text: str, values: Mapping[str, tuple[Any, str]]) -> str:
+    """The parameter file ``text`` with ``values`` (key -> (SI value, source), as a
+    scenario's overrides give them: twin.params.parse_overrides) written in, each in the
+    units the file gives it, with its source: the file then holds what was run."""
+    import tomllib
+
+    for key, (value, source) in values.items():
+        entry = tomllib.loads(text)
+        for part in key.split("."):
+            entry = entry[part]
+        section, _, leaf = key.rpartition(".")
+        begin, end = _entry_span(text, section, leaf)
+        text = text[:begin] + _inline_entry(entry, value, source) + text[end:]
+    return text
+
+
+def _inline_entry(entry: Mapping[str, Any], value: Any, source: str) -> str:
+    """An inline table of a parameter file for ``value`` (SI) in the units of ``entry``."""
+    def shown(v: Any, unit: str) -> Any:
+        return v if unit == "1" else units.from_si(v, unit)
+
+    src = _toml_string(source)
+    if "x" in entry:  # a table: (x, y) in SI
+        x, y = (shown(np.asarray(a, float), entry[k]) for a, k in zip(
+            value, ("x_unit", "y_unit"), strict=True))
+        return (f'{{ x = [{", ".join(_number(v) for v in x)}], x_unit = '
+                f'{_toml_string(entry["x_unit"])}, y = [{", ".join(_number(v) for v in y)}], '
+                f'y_unit = {_toml_string(entry["y_unit"])}, source = {src} }}')
+    unit = entry["unit"]
+    if "values" in entry:
+        listed = ", ".join(_number(v) for v in shown(np.asarray(value, float), unit))
+        return f"{{ values = [{listed}], unit = {_toml_string(unit)}, source = {src} }}"
+    return (f"{{ value = {_number(shown(value, unit))}, unit = {_toml_string(unit)}, "
+            f"source = {src} }}")
+
+
 def output_targets(names: Sequence[str], out: str | Path) -> dict[str, Path]:
     """Parameter set -> file of a fit of ``names`` written with ``-o out``: the pump set
     to ``out`` when any pump parameter is fitted, the valve set to ``out`` when only valve
@@ -518,20 +554,25 @@ def check_outputs(names: Sequence[str], out: str | Path, *,
 
 def write_parameter_sets(result: CalibrationResult, pump: PumpParams, valve: ValveParams,
                          out: str | Path, *, protect: Sequence[str | Path | None] = (),
-                         force: bool = False, date: str | None = None) -> list[Path]:
+                         force: bool = False, date: str | None = None,
+                         overrides: Any = None) -> list[Path]:
     """Write the calibrated parameter sets (:func:`output_targets`); returns the files.
 
     Each file is written beside its target as ``<name>.<pid>.part`` and checked by loading it;
     only when all are written and loaded are they renamed, so an error while writing leaves
     every target as it was (a rename itself failing after the first one would not).
     ``protect``: paths that must not be overwritten (the inputs); an existing file is
-    replaced only with ``force``."""
+    replaced only with ``force``. ``overrides``: the scenario's
+    :class:`twin.scenario.ParameterOverrides` the fit ran with, written into the files too."""
     date = date or _dt.date.today().isoformat()
     log_name = Path(result.source).name
     fitted = {n: (e.value, e.sigma) for n, e in result.estimates.items()}
     targets = output_targets(list(fitted), out)
     check_outputs(list(fitted), out, protect=protect, force=force)
     texts = {"pump": pump.source.text, "valve": valve.params.text}
+    if overrides is not None:  # the scenario's values the fit ran with, written in first
+        texts = {"pump": rewrite_values(texts["pump"], overrides.pump),
+                 "valve": rewrite_values(texts["valve"], overrides.valve)}
     loaders = {"pump": load_pump, "valve": load_dpx100}
     with ExitStack() as renames:  # all files renamed at the end, or none
         for set_name, target in targets.items():
@@ -547,5 +588,5 @@ def write_parameter_sets(result: CalibrationResult, pump: PumpParams, valve: Val
 
 
 __all__ = ["FIT_CHANNELS", "CalibrationResult", "Estimate", "calibrate", "calibrated_source",
-           "check_outputs", "output_targets", "parse_names", "rewrite_parameters",
+           "check_outputs", "output_targets", "parse_names", "rewrite_parameters", "rewrite_values",
            "write_parameter_sets"]

@@ -325,3 +325,60 @@ def test_engine_rpm_out_of_range_is_one_line(tmp_path, capsys, rpm):
                  "--engine-rpm", rpm]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "--engine-rpm" in err and "600 to 3000" in err
+
+
+def test_a_scenarios_overrides_are_written_into_the_calibrated_files():
+    """rewrite_values puts the values a fit ran with (a scenario's overrides) into the
+    file text in the file's own units, scalar, list and table alike; the file then loads
+    to exactly those values, every other line unchanged."""
+    from twin.hydraulics.pump import PUMP_SCHEMA  # noqa: PLC0415
+    from twin.params import parse_overrides  # noqa: PLC0415
+
+    pump = load_pump()
+    entries = {"fc": {"preload_shift": "-0.33 mm"},
+               "swash": {"breakaway_speeds": {"values": [500, 1000, 1600], "unit": "rpm"},
+                         "breakaway": {"rpm_500": {
+                             "x": [20, 250], "x_unit": "bar", "y": [16, 125],
+                             "y_unit": "bar"}}}}
+    values = parse_overrides(entries, PUMP_SCHEMA, file="s.toml", field="circuit.pump_overrides")
+    text = cal.rewrite_values(pump.source.text, values)
+    old, new = pump.source.text.splitlines(), text.splitlines()
+    changed = [b for a, b in zip(old, new, strict=True) if a != b]
+    assert len(changed) == 3
+    assert 'preload_shift = { value = -0.33, unit = "mm", source = "override: ' in text
+    import tomllib  # noqa: PLC0415
+
+    from twin.params import parse_params  # noqa: PLC0415
+
+    again = parse_params(tomllib.loads(text), PUMP_SCHEMA, file="new.toml")
+    assert again["fc.preload_shift"] == pytest.approx(-0.33e-3, rel=1e-12)
+    assert list(again["swash.breakaway_speeds"]) == pytest.approx(
+        list(values["swash.breakaway_speeds"][0]), rel=1e-12)
+    x, y = again.table("swash.breakaway.rpm_500")
+    assert list(y) == pytest.approx([16e5, 125e5], rel=1e-12)
+
+
+def test_calibrate_o_with_a_scenarios_overrides_writes_them(tmp_path, monkeypatch, capsys):
+    """The fit runs with the scenario's pump_overrides; -o writes them into the file beside
+    the fitted values (before, -o refused such a scenario). The fit itself is replaced by
+    a fixed result here: it is tested above."""
+    from twin.cli import main  # noqa: PLC0415
+    from twin.resources import data_path  # noqa: PLC0415
+
+    scenario = tmp_path / "s.toml"
+    base = data_path("sample/SYNTHETIC_es850_bucket_1500rpm.scenario.toml").read_text()
+    scenario.write_text(base + '\n[circuit.pump_overrides]\nfc.preload_shift = "-0.33 mm"\n')
+
+    def fixed(log, names, *, model, **kwargs):
+        est = cal.Estimate("pump.leak_diameter", 0.7e-3, 0.75e-3, 1e-5, "mm")
+        return cal.CalibrationResult(str(SAMPLE), {"pump.leak_diameter": est}, {}, {}, 1.0,
+                                     0.5, 1, "converged", 10, np.eye(1), 0.1)
+
+    monkeypatch.setattr(cal, "calibrate", fixed)
+    out = tmp_path / "fitted.toml"
+    rc = main(["calibrate", str(SAMPLE), "--scenario", str(scenario), "--params",
+               "pump.leak_diameter", "-o", str(out)])
+    assert rc == 0, capsys.readouterr().err
+    written = load_pump(out).source
+    assert written["fc.preload_shift"] == pytest.approx(-0.33e-3, rel=1e-12)
+    assert written["pump.leak_diameter"] == pytest.approx(0.75e-3, rel=1e-5)

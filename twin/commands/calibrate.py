@@ -54,7 +54,7 @@ def execute(args: argparse.Namespace) -> int:
     from twin import calibrate as cal
     from twin.io.field import read_field_log
     from twin.replay import HydraulicReplayModel, check_engine_rpm, ls_bleed_of, pump_and_valve
-    from twin.scenario import load_scenario
+    from twin.scenario import load_scenario, parameter_overrides
 
     names = cal.parse_names(args.params or [])
     if args.field is None:
@@ -66,12 +66,6 @@ def execute(args: argparse.Namespace) -> int:
     base = Path(args.scenario).parent if args.scenario else None
     pump, valve = pump_and_valve(scenario, base, args.pump, args.valve,
                                  scenario_file=args.scenario)
-    if args.output and scenario is not None and (scenario.circuit.pump_overrides
-                                                 or scenario.circuit.valve_overrides):
-        # -o rewrites the parameter files' text: the scenario's overrides would be lost
-        raise TwinInputError("has pump_overrides/valve_overrides, which -o would not write",
-                             file=args.scenario, field="circuit",
-                             expected="the values in a --pump/--valve file, or no -o")
     protect = [args.field, args.mapping, args.scenario, pump.source.file, valve.params.file]
     if args.output:
         cal.check_outputs(names, args.output, protect=protect, force=args.force)
@@ -83,7 +77,8 @@ def execute(args: argparse.Namespace) -> int:
     if args.output:
         try:
             cal.write_parameter_sets(result, pump, valve, args.output, protect=protect,
-                                     force=args.force)
+                                     force=args.force,
+                                     overrides=parameter_overrides(scenario, args.scenario))
         except TwinInputError:
             _report(result, args.json)  # a fit that took minutes is shown even so
             raise
