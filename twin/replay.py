@@ -59,8 +59,13 @@ from twin.hydraulics.pump import PumpParams, load_pump
 from twin.hydraulics.valve import ValveParams, load_dpx100
 from twin.io import topics as tp
 from twin.io.field import FieldLog
-from twin.io.sim_log import override_attachment
-from twin.scenario import ENGINE_RPM_RANGE, FUNCTIONS, MAX_DURATION_S, parameter_overrides
+from twin.scenario import (
+    ENGINE_RPM_RANGE,
+    FUNCTIONS,
+    MAX_DURATION_S,
+    parameter_overrides,
+    parameter_overrides_of,
+)
 
 #: Port pressure (Pa) given to a working port whose pressure the field log does not carry.
 #: Assumed: a light constant load (a few bar of return back pressure plus a light tool).
@@ -834,7 +839,8 @@ def write_replay_log(result: ReplayResult, path: str | Path, *, field_path: str 
         attachments["pump.toml"] = ("application/toml", pump.source.text.encode())
     if valve is not None:
         attachments["valve.toml"] = ("application/toml", valve.params.text.encode())
-    attachments |= override_attachment(scenario)  # the files' text lacks the scenario's values
+    # the files' text lacks the scenario's own values
+    attachments |= tp.override_attachment(parameter_overrides_of(scenario))
     meta = {"kind": "replay", "replay.field_source": str(field_path),
             "replay.time_origin_s": repr(origin), "replay.notes": json.dumps(result.notes),
             "replay.gaps": json.dumps(result.gaps), "replay.wall_s": repr(result.wall_s),

@@ -331,6 +331,17 @@ def parameter_overrides(sc: Scenario | None, scenario_file: str | None = None
                         field="circuit.valve_overrides", refused=_VALVE_KEYS_SET_ELSEWHERE))
 
 
+def parameter_overrides_of(sc: Scenario | None) -> dict[str, Any]:
+    """A scenario's ``[circuit] pump_overrides``/``valve_overrides`` and ``[machine]
+    overrides`` as given (after any ``--set``), by file; empty without any (what a log
+    records, twin.io.topics.override_attachment)."""
+    if sc is None:
+        return {}
+    entries = {"pump": sc.circuit.pump_overrides, "valve": sc.circuit.valve_overrides,
+               "machine": sc.machine.overrides}
+    return {k: v for k, v in entries.items() if v}
+
+
 def parse_scenario(doc: dict[str, Any], file: str = "<scenario>") -> Scenario:
     """The validated scenario of a TOML document, its parameter overrides checked too."""
     try:

@@ -23,7 +23,6 @@ cylinder is faster than :data:`twin.results.MOVING_SPEED_M_S` (as the run summar
 from __future__ import annotations
 
 import html
-import json
 import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -156,19 +155,16 @@ def pump_marks(log: RunLog) -> PumpMarks:
 
 
 def _run_pump_overrides(log: RunLog) -> dict[str, tuple[Any, str]]:
-    """The pump values the run changed (``parameter_overrides.json`` of the log, written by
-    twin.io.sim_log), in SI; none for a log without it or one that cannot be read."""
+    """The pump values the run changed (its ``parameter_overrides.json``), in SI; none for a
+    log without them or whose record cannot be read."""
     from twin.hydraulics.pump import PUMP_SCHEMA
     from twin.params import parse_overrides
 
-    attachment = log.attachments.get(tp.PARAMETER_OVERRIDES)
-    if attachment is None:
-        return {}
+    entries = tp.recorded_overrides(log.attachments, "pump")
     try:
-        entries = json.loads(attachment.data.decode()).get("pump", {})
         return parse_overrides(entries, PUMP_SCHEMA, file=tp.PARAMETER_OVERRIDES,
                                field="pump")
-    except (UnicodeDecodeError, ValueError, AttributeError, TwinInputError):
+    except TwinInputError:
         return {}  # not this version's record: the attached file's values are shown
 
 

@@ -17,7 +17,6 @@ bucket tip and ``/tf``. The values are bit for bit those of gathering them one b
 from __future__ import annotations
 
 import hashlib
-import json
 import shlex
 from collections.abc import Mapping
 from pathlib import Path
@@ -29,6 +28,7 @@ import pinocchio as pin
 from twin.io import topics as tp
 from twin.io.log import RunLogWriter
 from twin.resources import data_path
+from twin.scenario import parameter_overrides_of
 
 TF_RATE_HZ = 100.0
 TERRAIN_RATE_HZ = 10.0
@@ -72,33 +72,12 @@ def _attachments(model: Any) -> dict[str, tuple[str, bytes]]:
     for ps in _param_sets(model):
         if ps is not None and ps.file:
             out[Path(ps.file).name] = ("application/toml", Path(ps.file).read_bytes())
-    out |= override_attachment(model.scenario)
+    out |= tp.override_attachment(parameter_overrides_of(model.scenario))
     for name in ("cylinders.toml", "oil.toml", "soils.toml", "soil_contact.toml"):
         p = data_path(name)
         if p.is_file() and name not in out:
             out[name] = ("application/toml", p.read_bytes())
     return out
-
-
-def parameter_overrides_of(scenario: Any) -> dict[str, Any]:
-    """A scenario's ``[circuit] pump_overrides``/``valve_overrides`` and ``[machine]
-    overrides`` as given (after any ``--set``), by file; empty without any."""
-    if scenario is None:
-        return {}
-    entries = {"pump": scenario.circuit.pump_overrides,
-               "valve": scenario.circuit.valve_overrides,
-               "machine": scenario.machine.overrides}
-    return {k: v for k, v in entries.items() if v}
-
-
-def override_attachment(scenario: Any) -> dict[str, tuple[str, bytes]]:
-    """``parameter_overrides.json`` of a scenario's overrides (:func:`parameter_overrides_of`)
-    as a log attachment; nothing without overrides."""
-    overrides = parameter_overrides_of(scenario)
-    if not overrides:
-        return {}
-    return {tp.PARAMETER_OVERRIDES: ("application/json", json.dumps(
-        overrides, indent=1, sort_keys=True, default=str).encode())}
 
 
 def _param_sets(model: Any) -> list[Any]:

@@ -23,7 +23,9 @@ topic               schema                   content
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import json
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 from twin.io.schemas import Field, TopicSpec
 
@@ -148,3 +150,26 @@ def excavator_topics(*, joints: Sequence[str], cylinders: Sequence[str],
 #: the log attachment with the values a run changed in its parameter files (by file: pump,
 #: valve, machine; entries as the scenario wrote them), beside the files' own text
 PARAMETER_OVERRIDES = "parameter_overrides.json"
+
+
+def override_attachment(entries: Mapping[str, Any]) -> dict[str, tuple[str, bytes]]:
+    """:data:`PARAMETER_OVERRIDES` as a log attachment, for a run's overrides by file
+    (twin.scenario.parameter_overrides_of); nothing without overrides."""
+    if not entries:
+        return {}
+    return {PARAMETER_OVERRIDES: ("application/json", json.dumps(
+        dict(entries), indent=1, sort_keys=True, default=str).encode())}
+
+
+def recorded_overrides(attachments: Mapping[str, Any], file: str) -> dict[str, Any]:
+    """The entries of one parameter file (``pump``, ``valve``, ``machine``) a log's
+    :data:`PARAMETER_OVERRIDES` records (``attachments``: name -> an object with ``data``
+    bytes); empty without the record or for one that cannot be read."""
+    record = attachments.get(PARAMETER_OVERRIDES)
+    if record is None:
+        return {}
+    try:
+        entries = json.loads(record.data.decode()).get(file, {})
+    except (UnicodeDecodeError, ValueError, AttributeError):
+        return {}  # not this version's record
+    return entries if isinstance(entries, dict) else {}

@@ -26,7 +26,6 @@ anyway); plots keep every sample. All data go through ``send_columns``.
 
 from __future__ import annotations
 
-import json
 import math
 import tempfile
 import tomllib
@@ -51,6 +50,7 @@ from twin.io.topics import (
     TERRAIN,
     TIP,
     TIP_FORCE,
+    recorded_overrides,
 )
 from twin.mechanics.machine_data import schema_for
 from twin.params import parse_overrides
@@ -289,12 +289,10 @@ def log_cylinder_geometry(log: RunLog, contents: RecordingContents) -> dict[str,
                    None)
     if machine is None:
         return {}
-    record = log.attachments.get(PARAMETER_OVERRIDES)
     try:
-        overrides = json.loads(record.data).get("machine") if record is not None else None
-        return cylinder_geometry(machine.data, overrides)
-    except (ValueError, KeyError, TypeError, AttributeError, TwinInputError) as exc:
-        # tomllib's and json's errors are ValueErrors
+        return cylinder_geometry(machine.data, recorded_overrides(log.attachments, "machine"))
+    except (ValueError, KeyError, TypeError, TwinInputError) as exc:
+        # tomllib's errors are ValueErrors
         contents.notes.append(f"cylinders not to scale: {machine.name}: "
                               f"{type(exc).__name__}: {exc}")
         return {}
