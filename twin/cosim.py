@@ -58,15 +58,20 @@ from twin.hydraulics.circuit import (
     maybe_compile,
 )
 from twin.hydraulics.cylinder import geometry_from_machine, machine_cylinder
-from twin.hydraulics.pump import load_pump
-from twin.hydraulics.valve import load_dpx100
 from twin.mechanics.machine import Machine, MechState, default_machine_toml
 from twin.mechanics.machine_data import machine_data_schema
 from twin.motion.operator import FlowGain, TrackingOperator, ValveTableOperator
 from twin.motion.trajectory import QuinticTrajectory
 from twin.params import parse_overrides
 from twin.results import MOVING_SPEED_M_S
-from twin.scenario import FUNCTIONS, ParameterOverrides, Scenario, parameter_overrides
+from twin.scenario import (
+    FUNCTIONS,
+    ParameterOverrides,
+    Scenario,
+    named_file,
+    parameter_overrides,
+    pump_and_valve,
+)
 
 DEG = math.pi / 180.0
 RPM = math.pi / 30.0
@@ -226,7 +231,7 @@ def check_scenario(sc: Scenario, scenario_file: str | None = None,
     machine = _scenario_machine(sc, scenario_file, base, parts)
     _memo(parts, ("circuit files", _circuit_key(sc, base)),
           lambda: _circuit_parameters(sc, scenario_file, base))
-    _memo(parts, ("engine", sc.engine.model, _file_key(_path_or_none(sc.engine.params, base))),
+    _memo(parts, ("engine", sc.engine.model, _file_key(named_file(sc.engine.params, base))),
           lambda: _scenario_engine(sc, scenario_file, base))
     plan = _memo(parts, _plan_key(sc, base), lambda: operator_plan(machine, sc, scenario_file))
     _memo(parts, ("pose", *_plan_key(sc, base), sc.initial.model_dump_json()),
@@ -262,7 +267,7 @@ def _file_key(path: Path | None) -> tuple | None:
 
 
 def _machine_files(sc: Scenario, base: Path) -> tuple[Path | None, Path | None]:
-    return _path_or_none(sc.machine.urdf, base), _path_or_none(sc.machine.machine, base)
+    return named_file(sc.machine.urdf, base), named_file(sc.machine.machine, base)
 
 
 def _machine_key(sc: Scenario, base: Path) -> tuple:
@@ -276,7 +281,7 @@ def _plan_key(sc: Scenario, base: Path) -> tuple:
 
 def _circuit_key(sc: Scenario, base: Path) -> tuple:
     c = sc.circuit
-    return (_file_key(_path_or_none(c.pump, base)), _file_key(_path_or_none(c.valve, base)),
+    return (_file_key(named_file(c.pump, base)), _file_key(named_file(c.valve, base)),
             c.pump_displacement_cm3_r, c.ls_bleed_mm,
             json.dumps([c.pump_overrides, c.valve_overrides], sort_keys=True,
                        default=repr))
@@ -305,8 +310,8 @@ def machine_overrides(sc: Scenario, scenario_file: str | None, data_file: Path |
 
 
 def _circuit_files(sc: Scenario, base: Path) -> dict[str, Path | None]:
-    return {"circuit.pump": _path_or_none(sc.circuit.pump, base),
-            "circuit.valve": _path_or_none(sc.circuit.valve, base)}
+    return {"circuit.pump": named_file(sc.circuit.pump, base),
+            "circuit.valve": named_file(sc.circuit.valve, base)}
 
 
 def circuit_key(sc: Scenario, scenario_file: str | None = None,
@@ -329,25 +334,16 @@ def _circuit_parameters(sc: Scenario, scenario_file: str | None, base: Path) -> 
     files = _circuit_files(sc, base)
     overrides = parameter_overrides(sc, scenario_file)
     with _named_by(scenario_file, files):
-        load_dpx100(files["circuit.valve"], overrides.valve)
-        load_pump(files["circuit.pump"], overrides.pump)
+        pump_and_valve(sc, base, overrides=overrides)
 
 
 def _scenario_engine(sc: Scenario, scenario_file: str | None,
                      base: Path) -> pm.PrimeMoverParams | None:
     if sc.engine.model != "diesel":
         return None
-    params = _path_or_none(sc.engine.params, base)
+    params = named_file(sc.engine.params, base)
     with _named_by(scenario_file, {"engine.params": params}):
         return pm.load_prime_mover(params)
-
-
-def _path_or_none(text: str, base: Path) -> Path | None:
-    """The file a scenario field names (relative to the scenario); None for "bundled"."""
-    if text == "bundled":
-        return None
-    p = Path(text)
-    return p if p.is_absolute() else base / p
 
 
 @contextmanager
@@ -390,15 +386,9 @@ def machine_circuit(machine: Machine, sc: Scenario | None = None,
         cylinders=tuple(CylinderSpec(n) for n in machine.cylinder_names),
         # see MACHINE_LS_BLEED; a scenario may choose another drain ([circuit] ls_bleed_mm)
         ls_bleed_diameter=MACHINE_LS_BLEED if sc is None else sc.circuit.ls_bleed_mm * 1e-3)
-    valve = load_dpx100(_path_or_none(sc.circuit.valve, base or Path.cwd())
-                        if sc is not None else None, overrides.valve)
-    pump = None
-    if sc is not None:
-        pump = load_pump(_path_or_none(sc.circuit.pump, base or Path.cwd()), overrides.pump)
-        d_max = sc.circuit.pump_displacement_cm3_r * 1e-6 / (2 * math.pi)
-        pump = pump.replace(pump__displacement=d_max)
-    supply = PumpSupply(pump) if pump is not None else None
-    return Circuit(spec, cylinders=cyls, valve=valve, supply=supply, compile=compile)
+    pump, valve = pump_and_valve(sc, base, overrides=overrides)
+    return Circuit(spec, cylinders=cyls, valve=valve, supply=PumpSupply(pump),
+                   compile=compile)
 
 
 def initial_pose(machine: Machine, sc: Scenario, file: str | None,

@@ -63,8 +63,8 @@ from twin.scenario import (
     ENGINE_RPM_RANGE,
     FUNCTIONS,
     MAX_DURATION_S,
-    parameter_overrides,
     parameter_overrides_of,
+    pump_and_valve,
 )
 
 #: Port pressure (Pa) given to a working port whose pressure the field log does not carry.
@@ -786,33 +786,6 @@ def replay(log: FieldLog, *, mode: str = "hydraulics", pump: PumpParams | None =
     inputs = inputs_from_field(log, engine_rpm=engine_rpm)
     model = model or HydraulicReplayModel(pump, valve)
     return hydraulic_result(model.run(inputs), log_rate_hz)
-
-
-def pump_and_valve(scenario: Any = None, base: Path | None = None,
-                   pump_file: str | Path | None = None,
-                   valve_file: str | Path | None = None,
-                   scenario_file: str | Path | None = None) -> tuple[PumpParams, ValveParams]:
-    """Parameter sets: explicit files first, then the scenario's ``[circuit]``, else bundled;
-    the scenario's ``pump_overrides``/``valve_overrides`` on top (errors name
-    ``scenario_file``)."""
-    overrides = parameter_overrides(scenario, None if scenario_file is None
-                                    else str(scenario_file))
-    if scenario is not None:
-        base = base or Path.cwd()
-
-        def scenario_path(text: str) -> Path | None:
-            if text == "bundled":
-                return None
-            p = Path(text)
-            return p if p.is_absolute() else base / p
-
-        pump_file = pump_file or scenario_path(scenario.circuit.pump)
-        valve_file = valve_file or scenario_path(scenario.circuit.valve)
-    pump = load_pump(pump_file, overrides.pump)
-    if scenario is not None:
-        d_max = scenario.circuit.pump_displacement_cm3_r * 1e-6 / (2 * math.pi)
-        pump = pump.replace(pump__displacement=d_max)
-    return pump, load_dpx100(valve_file, overrides.valve)
 
 
 FIELD_ATTACHMENT_PREFIX = "field/"

@@ -25,8 +25,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from twin.errors import TwinInputError
 from twin.hydraulics.circuit import MACHINE_LS_DRAIN
-from twin.hydraulics.pump import PUMP_SCHEMA
-from twin.hydraulics.valve import VALVE_SCHEMA
+from twin.hydraulics.pump import PUMP_SCHEMA, PumpParams, load_pump
+from twin.hydraulics.valve import VALVE_SCHEMA, ValveParams, load_dpx100
 from twin.params import parse_overrides, read_toml
 
 FUNCTIONS = ("boom", "arm", "bucket")
@@ -329,6 +329,39 @@ def parameter_overrides(sc: Scenario | None, scenario_file: str | None = None
                         field="circuit.pump_overrides", refused=_PUMP_KEYS_SET_ELSEWHERE),
         parse_overrides(c.valve_overrides, VALVE_SCHEMA, file=file,
                         field="circuit.valve_overrides", refused=_VALVE_KEYS_SET_ELSEWHERE))
+
+
+def named_file(text: str, base: Path) -> Path | None:
+    """The file a scenario field names (relative to the scenario's folder ``base``); None
+    for "bundled"."""
+    if text == "bundled":
+        return None
+    p = Path(text)
+    return p if p.is_absolute() else base / p
+
+
+def pump_and_valve(scenario: Scenario | None = None, base: Path | None = None,
+                   pump_file: str | Path | None = None,
+                   valve_file: str | Path | None = None,
+                   scenario_file: str | Path | None = None,
+                   overrides: ParameterOverrides | None = None
+                   ) -> tuple[PumpParams, ValveParams]:
+    """The parameter sets a scenario runs with: explicit files first, then the scenario's
+    ``[circuit]`` files, else the bundled ones; the scenario's ``pump_overrides``/
+    ``valve_overrides`` on top (``overrides`` if already parsed, else parsed here, errors
+    naming ``scenario_file``) and its displacement."""
+    if overrides is None:
+        overrides = parameter_overrides(scenario, None if scenario_file is None
+                                        else str(scenario_file))
+    if scenario is not None:
+        base = base or Path.cwd()
+        pump_file = pump_file or named_file(scenario.circuit.pump, base)
+        valve_file = valve_file or named_file(scenario.circuit.valve, base)
+    pump = load_pump(pump_file, overrides.pump)
+    if scenario is not None:
+        d_max = scenario.circuit.pump_displacement_cm3_r * 1e-6 / (2 * math.pi)
+        pump = pump.replace(pump__displacement=d_max)
+    return pump, load_dpx100(valve_file, overrides.valve)
 
 
 def parameter_overrides_of(sc: Scenario | None) -> dict[str, Any]:
