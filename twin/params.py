@@ -94,14 +94,11 @@ class ParamSet:
         return ParamSet(self.name, vals, sources, self.file, self.text, dict(self.meta))
 
     def replace(self, **overrides: Any) -> ParamSet:
-        """A copy with some SI values replaced (for sweeps and calibration)."""
-        vals = dict(self.values)
-        for k, v in overrides.items():
-            key = k.replace("__", ".")
-            if key not in vals:
-                raise KeyError(key)
-            vals[key] = v
-        return ParamSet(self.name, vals, dict(self.sources), self.file, self.text, dict(self.meta))
+        """A copy with some SI values replaced, their sources kept (for sweeps and
+        calibration); ``section__key`` names ``section.key``."""
+        keys = {k: k.replace("__", ".") for k in overrides}
+        return self.with_values({key: (overrides[k], self.sources.get(key, ""))
+                                 for k, key in keys.items()})
 
 
 def _is_param(node: Mapping[str, Any]) -> bool:
