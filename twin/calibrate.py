@@ -483,12 +483,9 @@ def rewrite_parameters(text: str, fitted: dict[str, tuple[float, float]], log_na
                    f'y_unit = {_toml_string(entry["y_unit"])}, source = {_toml_string(source)} }}')
         else:
             unit = entry["unit"]
-            shown = units.from_si(value, unit) if unit != "1" else value
             sig = (sigma / (units.to_si(1.0, unit) - units.to_si(0.0, unit))
                    if unit != "1" else sigma)
-            source = calibrated_source(log_name, date, sig, unit)
-            new = (f"{{ value = {_number(shown)}, unit = {_toml_string(unit)}, "
-                   f"source = {_toml_string(source)} }}")
+            new = _inline_entry(entry, value, calibrated_source(log_name, date, sig, unit))
         text = text[:begin] + new + text[end:]
         doc = tomllib.loads(text)
     return text
