@@ -22,7 +22,7 @@ from matplotlib.figure import Figure
 
 from twin import units
 from twin.analysis.compare import LAG_SIGN, NRMSE_NORMALISATION, Comparison
-from twin.analysis.report_folder import INDEX, check_report_dir, write_report_files
+from twin.analysis.report_folder import INDEX, check_report_dir, fmt_figure, write_report_files
 from twin.results import edge_name
 
 __all__ = ["INDEX", "channel_png", "check_report_dir", "write_report"]
@@ -66,16 +66,11 @@ def channel_png(comparison: Comparison, name: str, path: Path, *, measured_label
     bottom.grid(True, alpha=0.3)
     figs = comparison.channels[name].to_json()
     rmse_key = edge_name("rmse", unit_si)[0]
-    fig.suptitle(f"{name}: RMSE {_fmt(figs.get(rmse_key))} {unit}, "
-                 f"NRMSE {_fmt(figs['nrmse_pct'])} %, R² {_fmt(figs['r2'])}", fontsize=10)
+    fig.suptitle(f"{name}: RMSE {fmt_figure(figs.get(rmse_key))} {unit}, "
+                 f"NRMSE {fmt_figure(figs['nrmse_pct'])} %, R² {fmt_figure(figs['r2'])}",
+                 fontsize=10)
     fig.savefig(path, format="png")  # path may be a temporary name (.part)
     return path
-
-
-def _fmt(value: object) -> str:
-    if value is None:
-        return "n/a"
-    return str(value) if isinstance(value, int) else f"{value:.4g}"
 
 
 def write_report(comparison: Comparison, out_dir: str | Path, *, measured_label: str,
@@ -111,11 +106,11 @@ def _page(comparison: Comparison, pngs: Sequence[Path], measured_label: str,
     for name, figs in data["channels"].items():
         si = comparison.channels[name].unit
         keys = [k if k in figs else edge_name(k, si)[0] for k in columns]
-        cells = "".join(f"<td>{_fmt(figs[k])}</td>" for k in keys)
+        cells = "".join(f"<td>{fmt_figure(figs[k])}</td>" for k in keys)
         rows.append(f"<tr><th>{esc(name)} [{esc(figs['unit'])}]</th>{cells}</tr>")
     cycle = "".join(
-        f"<tr><th>{esc(k)}</th><td>{_fmt(v['measured'])}</td><td>{_fmt(v['twin'])}</td>"
-        f"<td>{_fmt(v['error'])}</td><td>{_fmt(v['error_pct'])}</td></tr>"
+        f"<tr><th>{esc(k)}</th><td>{fmt_figure(v['measured'])}</td><td>{fmt_figure(v['twin'])}</td>"
+        f"<td>{fmt_figure(v['error'])}</td><td>{fmt_figure(v['error_pct'])}</td></tr>"
         for k, v in data["cycle"].items())
     if cycle:
         cycle = ("<tr><th>figure</th><th>measured</th><th>twin</th><th>error</th>"
@@ -133,11 +128,11 @@ td,th{{border:1px solid #ccc;padding:3px 8px;text-align:left;font-size:90%}}
 img{{max-width:100%}}</style></head><body>
 <h1>Measured vs twin</h1>
 <p>measured: <code>{esc(measured_label)}</code><br>twin: <code>{esc(twin_label)}</code></p>
-<p>time offset applied to the twin: {_fmt(data['offset_ms'])} ms
+<p>time offset applied to the twin: {fmt_figure(data['offset_ms'])} ms
 ({'estimated by cross-correlation' if data['offset_estimated'] else 'given or none'},
-search window ±{_fmt(data['offset_search_window_ms'])} ms); {esc(LAG_SIGN)}.<br>
-grid step {_fmt(data['grid_dt_ms'])} ms over t = {_fmt(data['window_s'][0])} ..
-{_fmt(data['window_s'][1])} s. NRMSE normalisation: {esc(NRMSE_NORMALISATION)}.</p>
+search window ±{fmt_figure(data['offset_search_window_ms'])} ms); {esc(LAG_SIGN)}.<br>
+grid step {fmt_figure(data['grid_dt_ms'])} ms over t = {fmt_figure(data['window_s'][0])} ..
+{fmt_figure(data['window_s'][1])} s. NRMSE normalisation: {esc(NRMSE_NORMALISATION)}.</p>
 <h2>Per channel</h2><table>{''.join(rows)}</table>
 <h2>Cycle figures</h2><table>{cycle or '<tr><td>none (channels missing)</td></tr>'}</table>
 {f'<h2>Not compared</h2><ul>{skipped}</ul>' if skipped else ''}

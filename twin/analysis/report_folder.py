@@ -85,3 +85,13 @@ def _remove(files: Sequence[Path], folders: Sequence[Path]) -> None:
             folder.rmdir()
         except OSError:  # not empty (someone else wrote there) or already gone
             break
+
+
+def fmt_figure(value: object) -> str:
+    """A figure as a report page shows it: 4 significant digits, integers, words and flags
+    as they are, "n/a" for one that could not be computed (None)."""
+    if value is None:
+        return "n/a"
+    if isinstance(value, bool | int | str):
+        return str(value)
+    return f"{value:.4g}"

@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from twin.analysis.report_folder import INDEX, write_report_files
+from twin.analysis.report_folder import INDEX, fmt_figure, write_report_files
 from twin.errors import TwinInputError
 from twin.io import topics as tp
 from twin.io.reader import RunLog
@@ -337,8 +337,8 @@ def page_html(log: RunLog, figs: dict[str, float | int | None], marks: PumpMarks
         meta += f"<tr><th>parameter overrides</th><td><pre>{esc(text)}</pre></td></tr>"
     status = (log.run_end or {}).get("status", "recovered" if log.recovered else "unknown")
     meta += f"<tr><th>status</th><td>{esc(status)}</td></tr>"
-    table = "".join(f"<tr><th>{esc(k)}</th><td>{_fmt(v)}</td></tr>" for k, v in figs.items())
-    settings = "".join(f"<tr><th>{esc(k)}</th><td>{esc(_fmt(v))}</td></tr>"
+    table = "".join(f"<tr><th>{esc(k)}</th><td>{fmt_figure(v)}</td></tr>" for k, v in figs.items())
+    settings = "".join(f"<tr><th>{esc(k)}</th><td>{esc(fmt_figure(v))}</td></tr>"
                        for k, v in marks.to_json().items())
     absent = "".join(f"<li><code>{esc(t)}</code></li>" for t in missing)
     plots = "".join(f'<h3>{esc(Path(p).stem)}</h3><img src="{esc(p)}" alt="{esc(p)}">'
@@ -361,11 +361,3 @@ sample).</p><table>{table}</table>
 <h2>Plots</h2>{plots}
 </body></html>
 """
-
-
-def _fmt(value: object) -> str:
-    if value is None:
-        return "n/a"
-    if isinstance(value, bool | int | str):
-        return str(value)
-    return f"{value:.4g}"
