@@ -46,28 +46,28 @@ from twin import prime_mover as pm
 from twin.errors import SimulationDiverged, TwinInputError
 from twin.hydraulics.circuit import (
     MACHINE_LS_DRAIN,
+    SWING,
     Circuit,
-    CircuitSpec,
-    CylinderSpec,
     FastCall,
     FixedStepIntegrator,
-    PortSpec,
     PumpSupply,
-    SectionSpec,
     compression_energy_table,
+    machine_circuit_spec,
     maybe_compile,
 )
 from twin.hydraulics.cylinder import geometry_from_machine, machine_cylinder
+from twin.hydraulics.motor import load_swing_drive_params, swing_drive_from
 from twin.mechanics.machine import Machine, MechState, default_machine_toml
 from twin.mechanics.machine_data import machine_data_schema
 from twin.motion.operator import FlowGain, TrackingOperator, ValveTableOperator
 from twin.motion.trajectory import QuinticTrajectory
 from twin.params import parse_overrides
-from twin.results import MOVING_SPEED_M_S
+from twin.results import MOVING_SPEED_M_S, MOVING_SWING_RAD_S
 from twin.scenario import (
     FUNCTIONS,
     ParameterOverrides,
     Scenario,
+    drives_swing,
     named_file,
     parameter_overrides,
     pump_and_valve,
@@ -137,7 +137,10 @@ class TwinModel:
         self.contact_setup = contact_setup
         self.scenario = scenario
         self.scenario_file = scenario_file
+        #: the cylinders' functions; ``sections`` adds the swing when the circuit drives it
         self.functions = tuple(machine.cylinder_names)
+        self.swing_drive = SWING in circuit.motors
+        self.sections = self.functions + ((SWING,) if self.swing_drive else ())
         self.integrator = FixedStepIntegrator(circuit, dt=settings.dt,
                                               substeps=settings.hyd_substeps)
         # compiled with the circuit's own functions, or not at all (TWIN_NO_CODEGEN, a
@@ -157,10 +160,17 @@ class TwinModel:
         self.loss_groups = tuple(sorted({loss_group(n) for n in self.loss_names}))
         self._group_of = np.array([self.loss_groups.index(loss_group(n))
                                    for n in self.loss_names])
-        self.u_pilot = np.array([circuit.input_index(f"{c}.pilot") for c in self.functions])
+        self.u_pilot = np.array([circuit.input_index(f"{c}.pilot") for c in self.sections])
         self.u_len = np.array([circuit.input_index(f"{c}.length") for c in self.functions])
         self.u_speed_cyl = np.array([circuit.input_index(f"{c}.speed") for c in self.functions])
         self.u_shaft = circuit.input_index("shaft_speed")
+        self.u_swing_speed = circuit.input_index(f"{SWING}.speed") if self.swing_drive else -1
+        self.i_swing_torque = self.out_index[f"{SWING}.torque"] if self.swing_drive else -1
+        # the swing joint's place in q and in v (the same: every joint is a 1-dof revolute)
+        self.swing_iv = machine.q_index(machine.swing_joint)
+        #: outputs that act on the mechanics: the cylinder forces, then the swing torque
+        self.actuator_idx = np.append(self.force_idx, self.i_swing_torque) \
+            if self.swing_drive else self.force_idx
         self.pressure_idx = np.array(circuit.pressure_states, dtype=int)
         vp = circuit.valve
         self.pilot_full = vp.spool_full_stroke_pilot
@@ -214,6 +224,19 @@ class TwinModel:
         x_in[:] = x
         u_in[:] = u
         return self._out.evaluate()[0].copy()
+
+    def actuator_state(self, q: np.ndarray, v: np.ndarray, kin: Any
+                       ) -> tuple[np.ndarray, np.ndarray]:
+        """What the operator reads of each section's actuator: the cylinder lengths (m) and
+        speeds (m/s), then with the swing drive the swing angle (rad) and rate (rad/s)."""
+        if not self.swing_drive:
+            return kin.lengths, kin.speeds
+        i = self.swing_iv
+        return np.append(kin.lengths, q[i]), np.append(kin.speeds, v[i])
+
+    def swing_torque(self, y: np.ndarray) -> float:
+        """Torque of the swing drive on the swing joint (N m; 0 without the drive)."""
+        return float(y[self.i_swing_torque]) if self.swing_drive else 0.0
 
     def stored_fixed_energy(self, x: np.ndarray) -> float:
         """Compression energy of the circuit's constant-volume nodes (J)."""
@@ -282,6 +305,7 @@ def _plan_key(sc: Scenario, base: Path) -> tuple:
 def _circuit_key(sc: Scenario, base: Path) -> tuple:
     c = sc.circuit
     return (_file_key(named_file(c.pump, base)), _file_key(named_file(c.valve, base)),
+            _file_key(named_file(c.swing_drive, base)) if drives_swing(sc) else None,
             c.pump_displacement_cm3_r, c.ls_bleed_mm,
             json.dumps([c.pump_overrides, c.valve_overrides], sort_keys=True,
                        default=repr))
@@ -311,7 +335,8 @@ def machine_overrides(sc: Scenario, scenario_file: str | None, data_file: Path |
 
 def _circuit_files(sc: Scenario, base: Path) -> dict[str, Path | None]:
     return {"circuit.pump": named_file(sc.circuit.pump, base),
-            "circuit.valve": named_file(sc.circuit.valve, base)}
+            "circuit.valve": named_file(sc.circuit.valve, base),
+            "circuit.swing_drive": named_file(sc.circuit.swing_drive, base)}
 
 
 def circuit_key(sc: Scenario, scenario_file: str | None = None,
@@ -335,6 +360,8 @@ def _circuit_parameters(sc: Scenario, scenario_file: str | None, base: Path) -> 
     overrides = parameter_overrides(sc, scenario_file)
     with _named_by(scenario_file, files):
         pump_and_valve(sc, base, overrides=overrides)
+        if drives_swing(sc):
+            load_swing_drive_params(files["circuit.swing_drive"])
 
 
 def _scenario_engine(sc: Scenario, scenario_file: str | None,
@@ -379,16 +406,18 @@ def machine_circuit(machine: Machine, sc: Scenario | None = None,
     for name in machine.cylinder_names:
         geom = geometry_from_machine(machine.cylinder_params[name])
         cyls[name] = machine_cylinder(name, geom)
-    spec = CircuitSpec(
-        name="es850zt", supply="pump",
-        sections=tuple(SectionSpec(n, PortSpec.parse(f"{n}.head"), PortSpec.parse(f"{n}.rod"))
-                       for n in machine.cylinder_names),
-        cylinders=tuple(CylinderSpec(n) for n in machine.cylinder_names),
+    swing = drives_swing(sc)
+    spec = dataclasses.replace(
+        machine_circuit_spec(machine.cylinder_names, swing=swing),
         # see MACHINE_LS_BLEED; a scenario may choose another drain ([circuit] ls_bleed_mm)
         ls_bleed_diameter=MACHINE_LS_BLEED if sc is None else sc.circuit.ls_bleed_mm * 1e-3)
+    motors = {}
+    if swing:
+        file = named_file(sc.circuit.swing_drive, base or Path.cwd()) if sc else None
+        motors[SWING] = swing_drive_from(load_swing_drive_params(file), SWING)
     pump, valve = pump_and_valve(sc, base, overrides=overrides)
     return Circuit(spec, cylinders=cyls, valve=valve, supply=PumpSupply(pump),
-                   compile=compile)
+                   compile=compile, motors=motors)
 
 
 def initial_pose(machine: Machine, sc: Scenario, file: str | None,
@@ -400,6 +429,12 @@ def initial_pose(machine: Machine, sc: Scenario, file: str | None,
     against time), else every cylinder at mid-stroke.
     """
     ini = sc.initial
+    if isinstance(plan, SwingPlan) and "swing_deg" not in ini.model_fields_set:
+        # the swing starts where its plan does, unless [initial] says otherwise
+        ini = ini.model_copy(update={"swing_deg": plan.swing_at(0.0)[0] / DEG})
+        plan = plan.cylinders
+    elif isinstance(plan, SwingPlan):
+        plan = plan.cylinders
     if ini.boom_mm is not None:
         lengths = np.array([ini.boom_mm, ini.arm_mm, ini.bucket_mm]) * 1e-3
         _check_strokes(machine, lengths, file, "initial")
@@ -458,32 +493,60 @@ def flow_gains(circuit: Circuit) -> FlowGain:
     return FlowGain(x, area, vp.spool_stroke, margin, vp.cd_max, circuit.oil.rho)
 
 
+#: the operator's feedback on the swing's speed error (dimensionless: rad/s of command per
+#: rad/s of error). Assumed, 1.0: the lead that, on dig-swing-dump-clay-1500rpm.toml, took
+#: the swing's overshoot at the end of the return from 10 deg (no lead) to the figure of
+#: tests/cosim/test_swing_drive.py.
+SWING_RATE_GAIN = 1.0
+
+
 def make_operator(machine: Machine, circuit: Circuit, sc: Scenario, file: str | None, *,
                   plan: Callable[[float], tuple[np.ndarray, np.ndarray]] | None = None) -> Any:
     """The scenario's operator; ``plan``: its :func:`operator_plan` if already made."""
     op = sc.operator
-    funcs = machine.cylinder_names
+    funcs = tuple(machine.cylinder_names)
+    swing = circuit.motors.get(SWING)
+    if swing is not None:
+        funcs += (SWING,)
     if op.kind == "valve-table":
         tables = {v.function: (v.time_s, [o / 100.0 for o in v.opening_pct]) for v in op.valve}
         return ValveTableOperator(funcs, tables)
     plan = plan if plan is not None else operator_plan(machine, sc, file)
     gain = flow_gains(circuit)
     cp = machine.cylinder_params
+    # the oil a unit of motion takes on each side: m^2 for a cylinder, m^3/rad for the swing
+    fill_a = [cp[c].area_head for c in machine.cylinder_names]
+    fill_b = [cp[c].area_rod for c in machine.cylinder_names]
+    if swing is not None:
+        fill_a.append(swing.displacement)
+        fill_b.append(swing.displacement)
     frac_max = min(1.0, op.pilot_max_bar * 1e5 / circuit.valve.spool_full_stroke_pilot)
-    return TrackingOperator(funcs, plan, [gain] * len(funcs),
-                            [cp[c].area_head for c in funcs], [cp[c].area_rod for c in funcs],
-                            op.feedback_gain_1_s, frac_max,
+    rate_gains = None
+    if swing is not None:  # the lead on the swing's inertia (TrackingOperator)
+        rate_gains = [0.0] * len(machine.cylinder_names) + [SWING_RATE_GAIN]
+    return TrackingOperator(funcs, plan, [gain] * len(funcs), fill_a, fill_b,
+                            op.feedback_gain_1_s, frac_max, rate_gains=rate_gains,
                             hand_time_constant=op.hand_time_constant_s,
                             anticipation_s=op.anticipation_s)
 
 
 def operator_plan(machine: Machine, sc: Scenario, file: str | None
                   ) -> Callable[[float], tuple[np.ndarray, np.ndarray]] | None:
-    """A trajectory operator's plan (cylinder lengths and speeds against time), its via
-    points checked against the machine (reach, joint limits, strokes); None for valve tables."""
+    """A trajectory operator's plan (cylinder lengths and speeds against time, then the swing
+    angle and rate when the via points give it: :class:`SwingPlan`), its via points checked
+    against the machine (reach, joint limits, strokes); None for valve tables."""
     op = sc.operator
     if op.kind == "valve-table":
         return None
+    plan = _cylinder_plan(machine, op, file)
+    if drives_swing(sc):
+        return SwingPlan(plan, QuinticTrajectory([v.t_s for v in op.via],
+                                                 [v.swing_deg * DEG for v in op.via]))
+    return plan
+
+
+def _cylinder_plan(machine: Machine, op: Any, file: str | None
+                   ) -> Callable[[float], tuple[np.ndarray, np.ndarray]]:
     times = [v.t_s for v in op.via]
     if op.space == "tip":
         return tip_space_plan(machine, op, file)
@@ -507,6 +570,46 @@ def _clamped_plan(traj: QuinticTrajectory) -> Callable[[float], tuple[np.ndarray
         return pos, (vel if t0 <= t <= t1 else np.zeros_like(vel))
 
     return plan
+
+
+class SwingPlan:
+    """A plan of the cylinders with the swing's own quintic (rad; eqs. 4.8-4.11 through the
+    via points' ``swing_deg``) after them: lengths (m) and speeds (m/s), then the swing angle
+    and rate (rad/s). The swing is an independent joint, so it needs no inverse kinematics
+    and the tip-space path stays the same in the working plane, whatever the swing does."""
+
+    def __init__(self, cylinders: Callable[[float], tuple[np.ndarray, np.ndarray]],
+                 swing: QuinticTrajectory) -> None:
+        self.cylinders = cylinders
+        self.swing = swing
+        self._lists = getattr(cylinders, "lists", None)
+        self._speeds = getattr(cylinders, "speeds", None)
+
+    def swing_at(self, t: float) -> tuple[float, float]:
+        """Planned swing angle (rad) and rate (rad/s), held at the ends outside the span."""
+        sw = self.swing
+        pos, vel, _ = sw.evaluate(min(max(t, sw.t_start), sw.t_end))
+        rate = float(vel[0]) if sw.t_start <= t <= sw.t_end else 0.0
+        return float(pos[0]), rate
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        pos, vel = self.cylinders(t)
+        angle, rate = self.swing_at(t)
+        return np.append(pos, angle), np.append(vel, rate)
+
+    def lists(self, t: float) -> tuple[list[float], list[float]]:
+        """``self(t)`` as Python float lists (the tracking operator's form)."""
+        if self._lists is None:
+            pos, vel = self(t)
+            return pos.tolist(), vel.tolist()
+        lengths, speeds = self._lists(t)
+        angle, rate = self.swing_at(t)
+        return [*lengths, angle], [*speeds, rate]
+
+    def speeds(self, t: float) -> list[float]:
+        if self._speeds is None:
+            return self(t)[1].tolist()
+        return [*self._speeds(t), self.swing_at(t)[1]]
 
 
 #: rate (Hz) at which a tip-space plan is mapped through the inverse kinematics
@@ -740,10 +843,11 @@ def step(model: TwinModel, s: TwinState) -> TwinState:
     """One macro step (module docstring). Mutates and returns ``s``."""
     m, dt = model.machine, model.settings.dt
     kin = m.cylinder_kinematics(s.mech.q, s.mech.v)
+    positions, speeds = model.actuator_state(s.mech.q, s.mech.v, kin)
     # the command holds over [t, t + dt): sample it a hair after t, so a table event at a
     # grid instant is seen by the step it opens even where k * dt rounds one ulp below it
     # (0.3 ms steps: 3000 * 0.0003 = 0.8999999999999999)
-    strokes = model.operator.command(s.t + COMMAND_TIME_EPS * dt, kin.lengths, kin.speeds,
+    strokes = model.operator.command(s.t + COMMAND_TIME_EPS * dt, positions, speeds,
                                      s.op_state)
     if model.engine is not None:
         strokes = strokes * pm.anti_stall_factor(s.omega.omega_rad_s, model.engine_speed,
@@ -755,12 +859,14 @@ def step(model: TwinModel, s: TwinState) -> TwinState:
     u[model.u_len] = kin.lengths
     u[model.u_speed_cyl] = kin.speeds
     u[model.u_shaft] = s.omega.omega_rad_s
+    if model.swing_drive:
+        u[model.u_swing_speed] = s.mech.v[model.swing_iv]
     y0 = s.y
     x = model.integrator.step(s.x, u)
     y = model.outputs(x, u)
     forces = y[model.force_idx]
     tip_force, soil_power = _soil_force(model, s)
-    mech = m.step(s.mech, forces, dt, tip_force)
+    mech = m.step(s.mech, forces, dt, tip_force, model.swing_torque(y))
     e = s.energy
     # trapezoid over the step for the hydraulic powers (outputs at both ends)
     half_dt = 0.5 * dt
@@ -880,6 +986,8 @@ class _Stats:
         self.stored0 = model.stored_fixed_energy(s.x)
         self.p_idx = {f"{c}.p_head": o[f"{c}.p_head"] for c in model.functions}
         self.p_idx |= {f"{c}.p_rod": o[f"{c}.p_rod"] for c in model.functions}
+        if model.swing_drive:
+            self.p_idx |= {f"{SWING}.{p}": o[f"{SWING}.{p}"] for p in ("p_a", "p_b")}
         self.p_idx["p_supply"] = o["p_supply"]
         self.peaks = {k: s.y[i] for k, i in self.p_idx.items()}
         self._peak_keys = tuple(self.p_idx)
@@ -899,7 +1007,8 @@ class _Stats:
         for k, p in zip(self._peak_keys, y[self._peak_at].tolist(), strict=True):
             if p > peaks[k]:
                 peaks[k] = p
-        if max(abs(v) for v in s.u[model.u_speed_cyl].tolist()) > MOVING_SPEED_M_S:
+        if max(abs(v) for v in s.u[model.u_speed_cyl].tolist()) > MOVING_SPEED_M_S or (
+                model.swing_drive and abs(s.u[model.u_swing_speed]) > MOVING_SWING_RAD_S):
             self.dp_sum += y[model.i_dp_margin]
             self.dp_n += 1
             self.t_move[0] = min(self.t_move[0], s.t)
@@ -988,13 +1097,10 @@ def simulate_monolithic(model: TwinModel, t_end: float, t_eval: np.ndarray, *,
     def rhs(t: float, z: np.ndarray) -> np.ndarray:
         counter[0] += 1
         q, v, x = z[:nq], z[nq:2 * nq], z[2 * nq:]
-        kin = m.cylinder_kinematics(q, v)
-        u[model.u_pilot] = pilot_pressures(
-            model.operator.command(t, kin.lengths, kin.speeds), model.valve)
-        u[model.u_len], u[model.u_speed_cyl] = kin.lengths, kin.speeds
+        _inputs_at(model, t, q, v, u)
         xdot = np.asarray(c.f(x, u), dtype=float).ravel()
-        forces = np.asarray(model._out(x, u)[0], dtype=float)[model.force_idx]
-        ddq = m.forward_dynamics(q, v, forces)
+        y = np.asarray(model._out(x, u)[0], dtype=float)
+        ddq = m.forward_dynamics(q, v, y[model.force_idx], swing_torque=model.swing_torque(y))
         return np.concatenate([v, ddq, xdot])
 
     z0 = np.concatenate([s0.mech.q, s0.mech.v, s0.x])
@@ -1014,13 +1120,21 @@ def _reference_atol(model: TwinModel, nq: int, nx: int) -> np.ndarray:
     return atol
 
 
-def _u_at(model: TwinModel, t: float, z: np.ndarray, nq: int, u: np.ndarray) -> np.ndarray:
-    q, v = z[:nq], z[nq:2 * nq]
+def _inputs_at(model: TwinModel, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray
+               ) -> None:
+    """Write the circuit inputs the mechanics and the operator give at (t, q, v) into u."""
     kin = model.machine.cylinder_kinematics(q, v)
-    u = u.copy()
-    u[model.u_pilot] = pilot_pressures(model.operator.command(t, kin.lengths, kin.speeds),
+    positions, speeds = model.actuator_state(q, v, kin)
+    u[model.u_pilot] = pilot_pressures(model.operator.command(t, positions, speeds),
                                        model.valve)
     u[model.u_len], u[model.u_speed_cyl] = kin.lengths, kin.speeds
+    if model.swing_drive:
+        u[model.u_swing_speed] = v[model.swing_iv]
+
+
+def _u_at(model: TwinModel, t: float, z: np.ndarray, nq: int, u: np.ndarray) -> np.ndarray:
+    u = u.copy()
+    _inputs_at(model, t, z[:nq], z[nq:2 * nq], u)
     return u
 
 

@@ -23,6 +23,8 @@ _SUFFIX = {"bar": "bar", "l/min": "lpm", "mm": "mm", "deg": "deg", "rpm": "rpm",
 #: m/s: a cylinder faster than this is moving. The figures "while moving" (the run
 #: summary's mean flow-compensator dp, twin report's margin figures) take these samples.
 MOVING_SPEED_M_S = 5e-3
+#: rad/s: the swing counts as moving above this rate (5 mm/s at 5 m reach)
+MOVING_SWING_RAD_S = 1e-3
 
 
 def edge_name(name: str, si_unit: str) -> tuple[str, str]:

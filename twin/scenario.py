@@ -90,6 +90,9 @@ class CircuitSpec(_Strict):
     #: (twin.params.parse_overrides), so that a sweep can vary any parameter of the circuit.
     pump_overrides: dict[str, Any] = Field(default_factory=dict)
     valve_overrides: dict[str, Any] = Field(default_factory=dict)
+    #: the swing drive's parameters (twin/data/swing_drive.toml); the drive and its valve
+    #: section are in the circuit when the operator moves the swing (drives_swing)
+    swing_drive: _FileRef = "bundled"
 
 
 class EngineSpec(_Strict):
@@ -133,7 +136,7 @@ class SoilSpec(_Strict):
 class ValveTable(_Strict):
     """Open-loop valve opening for one function: + extends the cylinder, - retracts."""
 
-    function: Literal["boom", "arm", "bucket"]
+    function: Literal["boom", "arm", "bucket", "swing"]
     time_s: list[float]
     opening_pct: list[Annotated[float, Field(ge=-100, le=100)]]
 
@@ -147,7 +150,8 @@ class ValveTable(_Strict):
 
 
 class ViaPoint(_Strict):
-    """A via point. Tip space: x_m, z_m, bucket_deg; joint space: *_deg; cylinder: *_mm."""
+    """A via point. Tip space: x_m, z_m, bucket_deg; joint space: *_deg; cylinder: *_mm.
+    ``swing_deg`` (any space, all via points or none): the swing drive follows it."""
 
     t_s: Annotated[float, Field(ge=0, le=MAX_DURATION_S)]
     x_m: _Distance | None = None
@@ -159,6 +163,8 @@ class ViaPoint(_Strict):
     boom_mm: Annotated[float, Field(gt=0)] | None = None
     arm_mm: Annotated[float, Field(gt=0)] | None = None
     bucket_mm: Annotated[float, Field(gt=0)] | None = None
+    # one turn either way, as the initial swing
+    swing_deg: Annotated[float, Field(ge=-360, le=360)] | None = None
 
 
 #: operator fields only a trajectory operator reads
@@ -197,6 +203,10 @@ class OperatorSpec(_Strict):
             missing = [k for k in needed if getattr(via, k) is None]
             if missing:
                 raise ValueError(f"via point {i + 1} lacks {', '.join(missing)}")
+        swung = [v.swing_deg is not None for v in self.via]
+        if any(swung) and not all(swung):
+            raise ValueError(f"via point {swung.index(False) + 1} lacks swing_deg "
+                             "(give it at every via point or at none)")
         times = [v.t_s for v in self.via]
         if any(b <= a for a, b in zip(times, times[1:], strict=False)):
             raise ValueError("via point times t_s must increase")
@@ -329,6 +339,17 @@ def parameter_overrides(sc: Scenario | None, scenario_file: str | None = None
                         field="circuit.pump_overrides", refused=_PUMP_KEYS_SET_ELSEWHERE),
         parse_overrides(c.valve_overrides, VALVE_SCHEMA, file=file,
                         field="circuit.valve_overrides", refused=_VALVE_KEYS_SET_ELSEWHERE))
+
+
+def drives_swing(sc: Scenario | None) -> bool:
+    """Whether the operator moves the swing (via points with ``swing_deg`` or a valve table
+    for it): the circuit then has the swing drive and its section."""
+    if sc is None:
+        return False
+    op = sc.operator
+    if op.kind == "valve-table":
+        return any(v.function == "swing" for v in op.valve)
+    return bool(op.via) and op.via[0].swing_deg is not None
 
 
 def named_file(text: str, base: Path) -> Path | None:

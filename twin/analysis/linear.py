@@ -276,16 +276,21 @@ class CoupledRates:
         kin = self.model.machine.cylinder_kinematics(q, v)
         u = self.u0.copy()
         u[self.model.u_len], u[self.model.u_speed_cyl] = kin.lengths, kin.speeds
+        if self.model.swing_drive:
+            u[self.model.u_swing_speed] = v[self.model.swing_iv]
         return u
 
     def forces(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Cylinder forces (N) from the circuit."""
-        return self.model.outputs(x, u)[self.model.force_idx]
+        """Cylinder forces (N) from the circuit, then the swing drive's torque (N m)."""
+        return self.model.outputs(x, u)[self.model.actuator_idx]
 
     def accel(self, q: np.ndarray, v: np.ndarray, forces: np.ndarray) -> np.ndarray:
-        """Independent joints' accelerations (rad/s^2) from the constrained dynamics."""
-        return self.model.machine.forward_dynamics(q, v, forces, self._tip_at(q))[
-            self.independent]
+        """Independent joints' accelerations (rad/s^2) from the constrained dynamics, for
+        the actuators' outputs of :meth:`forces`."""
+        n = len(self.model.functions)
+        torque = float(forces[n]) if len(forces) > n else 0.0
+        return self.model.machine.forward_dynamics(q, v, forces[:n], self._tip_at(q),
+                                                   swing_torque=torque)[self.independent]
 
     def _tip_at(self, q: np.ndarray) -> np.ndarray | None:
         """The frozen tip force turned with the swing: soil and payload act in the
@@ -308,7 +313,7 @@ class CoupledRates:
         u = self.inputs(q, v)
         y = self.model.outputs(x, u)
         xdot = np.asarray(self.model.circuit.f(x, u), dtype=float)
-        return np.concatenate([w[n:2 * n], self.accel(q, v, y[self.model.force_idx]),
+        return np.concatenate([w[n:2 * n], self.accel(q, v, y[self.model.actuator_idx]),
                                xdot]), y
 
     def __call__(self, w: np.ndarray) -> np.ndarray:
@@ -342,11 +347,11 @@ def linearise(model: Any, state: Any) -> LinearModel:
     n = w0.size
     a = np.zeros((n, n))
     a[:, :2 * n_th] = np.column_stack(mech_cols)
-    a[n_th:2 * n_th, 2 * n_th:] = d_acc_d_force @ c_h[model.force_idx, :]
+    a[n_th:2 * n_th, 2 * n_th:] = d_acc_d_force @ c_h[model.actuator_idx, :]
     a[2 * n_th:, 2 * n_th:] = a_h
     free = _free_inputs(model)
     b = np.zeros((n, len(free)))
-    b[n_th:2 * n_th] = d_acc_d_force @ d_h[model.force_idx][:, free]
+    b[n_th:2 * n_th] = d_acc_d_force @ d_h[model.actuator_idx][:, free]
     b[2 * n_th:] = b_h[:, free]
     c = np.hstack([np.column_stack(out_cols), c_h])
     return LinearModel(a, rates.names, float(state.t), w0, b,

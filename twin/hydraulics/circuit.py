@@ -13,6 +13,9 @@ Description (:class:`CircuitSpec`, also read from TOML by :func:`load_circuit_sp
     name = "boom"
     a = "boom.head"                 # port A -> head chamber of cylinder "boom"
     b = "boom.rod"                  # "<cyl>.head" | "<cyl>.rod" | "tank" | "source:<name>"
+    [[circuit.motor]]
+    name = "swing"                  # a swing drive (twin.hydraulics.motor), ports
+                                    # "swing.a" and "swing.b"
 
 ``ls_bleed_mm`` (optional, in ``[circuit]``) replaces the LS line drain of dpx100.toml (the
 0.75 mm bleed the §6.5.2 bench added).
@@ -23,9 +26,11 @@ A ``source:<name>`` port is an ideal external pressure (the bench's loading circ
 Nodes owned by the circuit (pressure states, eq. 2.9): the supply node (pump outlet, supply
 line and the valve's inlet galleries), the LS line, and per section the intermediate chamber
 and the bridge (plus spool and compensator positions, see :mod:`twin.hydraulics.valve`), and
-per cylinder its two chambers. A cylinder either takes ``<cyl>.length`` and ``<cyl>.speed``
-as inputs (the co-simulation port of DESIGN §2) or, with ``load_mass``, carries its rod as a
-mass with an external force input ``<cyl>.f_ext`` (bench rigs).
+per cylinder its two chambers, per motor its two port volumes. A cylinder either takes
+``<cyl>.length`` and ``<cyl>.speed`` as inputs (the co-simulation port of DESIGN §2) or,
+with ``load_mass``, carries its rod as a mass with an external force input ``<cyl>.f_ext``
+(bench rigs). A motor takes the joint rate
+``<motor>.speed`` (rad/s) and gives ``<motor>.torque`` (N m).
 
 Outputs are named: cylinder forces, pump and valve internals, and every power flow so that
 an energy balance can be made: ``power.input`` (shaft or source power) = sum of ``loss.*``
@@ -75,6 +80,7 @@ from twin.errors import SimulationDiverged, TwinInputError
 from twin.fluid import Oil, load_oil
 from twin.hydraulics import components as comp
 from twin.hydraulics.cylinder import Cylinder, cylinder_flows, stroke_position
+from twin.hydraulics.motor import SwingDrive, swing_drive_flows
 from twin.hydraulics.valve import (
     SectionBoundary,
     SectionState,
@@ -95,11 +101,12 @@ P_TANK = 0.0  # return line at atmospheric (gauge 0); back pressure neglected
 
 @dataclass(frozen=True)
 class PortSpec:
-    """Where a working port goes: a cylinder chamber, the tank, or an external source."""
+    """Where a working port goes: a cylinder chamber, a motor port, the tank, or an external
+    source."""
 
-    kind: str  # "cylinder" | "tank" | "source"
-    target: str = ""  # cylinder name or source name
-    chamber: str = ""  # "head" | "rod" for cylinders
+    kind: str  # "cylinder" | "motor" | "tank" | "source"
+    target: str = ""  # cylinder, motor or source name
+    chamber: str = ""  # "head" | "rod" for cylinders, "a" | "b" for motors
 
     @staticmethod
     def parse(text: str, *, file: str = "<circuit>", field_name: str = "port") -> PortSpec:
@@ -111,12 +118,19 @@ class PortSpec:
         name, _, chamber = t.rpartition(".")
         if name and chamber in ("head", "rod"):
             return PortSpec("cylinder", name, chamber)
+        if name and chamber in ("a", "b"):
+            return PortSpec("motor", name, chamber)
         raise TwinInputError(f"port {t!r} not understood", file=file, field=field_name,
-                             expected='"<cylinder>.head", "<cylinder>.rod", "tank" or '
-                                      '"source:<name>"')
+                             expected='"<cylinder>.head", "<cylinder>.rod", "<motor>.a", '
+                                      '"<motor>.b", "tank" or "source:<name>"')
+
+    @property
+    def is_chamber(self) -> bool:
+        """A cylinder chamber or a motor port: a pressure state of the circuit."""
+        return self.kind in ("cylinder", "motor")
 
     def text(self) -> str:
-        if self.kind == "cylinder":
+        if self.is_chamber:
             return f"{self.target}.{self.chamber}"
         return "tank" if self.kind == "tank" else f"source:{self.target}"
 
@@ -135,6 +149,13 @@ class CylinderSpec:
 
 
 @dataclass(frozen=True)
+class MotorSpec:
+    """A rotary actuator (the swing drive): its parameters come with the circuit."""
+
+    name: str
+
+
+@dataclass(frozen=True)
 class CircuitSpec:
     """Which sections drive which ports; which cylinders exist; which supply."""
 
@@ -144,6 +165,7 @@ class CircuitSpec:
     supply: str = "pump"  # "pump" | "flow"
     #: LS line drain to tank (m); None: the 0.75 mm bleed of the §6.5.2 rigs (dpx100.toml)
     ls_bleed_diameter: float | None = None
+    motors: tuple[MotorSpec, ...] = ()
 
     def sources(self) -> tuple[str, ...]:
         out: list[str] = []
@@ -157,7 +179,7 @@ class CircuitSpec:
 def circuit_spec_from_dict(doc: Mapping[str, Any], file: str = "<circuit>") -> CircuitSpec:
     """Check a parsed description (the ``[circuit]`` table of a TOML file)."""
     c = doc.get("circuit", doc)
-    known = {"name", "supply", "section", "cylinder", "ls_bleed_mm"}
+    known = {"name", "supply", "section", "cylinder", "motor", "ls_bleed_mm"}
     for key in c:
         if key not in known:
             raise TwinInputError(f"unknown key {key!r}", file=file, field=f"circuit.{key}",
@@ -176,7 +198,17 @@ def circuit_spec_from_dict(doc: Mapping[str, Any], file: str = "<circuit>") -> C
             raise TwinInputError(f"load mass {mass}", file=file,
                                  field=f"circuit.cylinder[{i}].load_mass_kg", expected="> 0")
         cyls.append(CylinderSpec(str(cy["name"]), None if mass is None else float(mass)))
+    motors = []
+    for i, mo in enumerate(c.get("motor", [])):
+        if "name" not in mo or set(mo) != {"name"}:
+            raise TwinInputError("a motor takes only its name", file=file,
+                                 field=f"circuit.motor[{i}]", expected='name = "..."')
+        motors.append(MotorSpec(str(mo["name"])))
     names = {cy.name for cy in cyls}
+    motor_names = {mo.name for mo in motors}
+    if names & motor_names:
+        raise TwinInputError(f"{sorted(names & motor_names)[0]!r} is both a cylinder and a "
+                             "motor", file=file, field="circuit.motor", expected="unique names")
     sections = []
     for i, se in enumerate(c.get("section", [])):
         where = f"circuit.section[{i}]"
@@ -191,6 +223,10 @@ def circuit_spec_from_dict(doc: Mapping[str, Any], file: str = "<circuit>") -> C
                 raise TwinInputError(f"cylinder {p.target!r} is not declared", file=file,
                                      field=f"{where}.{key}",
                                      expected=f"one of {sorted(names)} ([[circuit.cylinder]])")
+            if p.kind == "motor" and p.target not in motor_names:
+                raise TwinInputError(f"motor {p.target!r} is not declared", file=file,
+                                     field=f"{where}.{key}",
+                                     expected=f"one of {sorted(motor_names)} ([[circuit.motor]])")
         sections.append(SectionSpec(str(se["name"]), pa, pb))
     if not sections:
         raise TwinInputError("no valve section", file=file, field="circuit.section",
@@ -200,7 +236,7 @@ def circuit_spec_from_dict(doc: Mapping[str, Any], file: str = "<circuit>") -> C
         raise TwinInputError(f"ls_bleed_mm = {bleed!r}", file=file, field="circuit.ls_bleed_mm",
                              expected="a diameter > 0 in mm")
     return CircuitSpec(str(c.get("name", "circuit")), tuple(sections), tuple(cyls), supply,
-                       None if bleed is None else float(bleed) * 1e-3)
+                       None if bleed is None else float(bleed) * 1e-3, tuple(motors))
 
 
 #: LS line drain of the machine: the thesis's machine has no bench bleed; §6.5.2 says its LS
@@ -210,13 +246,24 @@ def circuit_spec_from_dict(doc: Mapping[str, Any], file: str = "<circuit>") -> C
 MACHINE_LS_DRAIN = 0.38e-3
 
 
-def machine_circuit_spec(names: Sequence[str] = ("boom", "arm", "bucket")) -> CircuitSpec:
+#: name of the swing drive's motor and valve section in the machine circuit
+SWING = "swing"
+
+
+def machine_circuit_spec(names: Sequence[str] = ("boom", "arm", "bucket"), *,
+                         swing: bool = False) -> CircuitSpec:
     """The ES 850 ZT circuit: MVP 60, one DPX 100 section per cylinder; port A to the head
-    (positive pilot extends), port B to the rod side."""
+    (positive pilot extends), port B to the rod side. ``swing``: with the swing drive, a
+    fourth section whose port A turns the upper carriage counter-clockwise (seen from above)."""
     sections = tuple(SectionSpec(n, PortSpec("cylinder", n, "head"), PortSpec("cylinder", n, "rod"))
                      for n in names)
+    motors: tuple[MotorSpec, ...] = ()
+    if swing:
+        sections += (SectionSpec(SWING, PortSpec("motor", SWING, "a"),
+                                 PortSpec("motor", SWING, "b")),)
+        motors = (MotorSpec(SWING),)
     return CircuitSpec("es850zt", sections, tuple(CylinderSpec(n) for n in names), "pump",
-                       MACHINE_LS_DRAIN)
+                       MACHINE_LS_DRAIN, motors)
 
 
 def load_circuit_spec(path: str | Path) -> CircuitSpec:
@@ -373,7 +420,7 @@ class Circuit:
     def __init__(self, spec: CircuitSpec, *, cylinders: Mapping[str, Cylinder] | None = None,
                  valve: ValveParams | None = None, oil: Oil | None = None,
                  supply: Supply | None = None, supply_line_volume: float = 0.4e-3,
-                 compile: bool | None = None):
+                 compile: bool | None = None, motors: Mapping[str, SwingDrive] | None = None):
         self.spec = spec
         self.oil = oil or load_oil()
         self.valve = valve or load_dpx100()
@@ -386,6 +433,12 @@ class Circuit:
                 raise TwinInputError(f"no geometry for cylinder {cs.name!r}",
                                      field=f"circuit.cylinder.{cs.name}",
                                      expected="a Cylinder from the machine data or bench")
+        self.motors = dict(motors or {})
+        for ms in spec.motors:
+            if ms.name not in self.motors:
+                raise TwinInputError(f"no parameters for motor {ms.name!r}",
+                                     field=f"circuit.motor.{ms.name}",
+                                     expected="a SwingDrive (twin.hydraulics.motor)")
         if supply is None:
             supply = self._default_supply(spec)
         self.supply = supply
@@ -462,6 +515,9 @@ class Circuit:
             if c.load_mass is not None:
                 lay.add_state(f"{c.name}.s")
                 lay.add_state(f"{c.name}.v")
+        for mo in self.spec.motors:
+            lay.add_state(f"{mo.name}.p_a")
+            lay.add_state(f"{mo.name}.p_b")
         for s in self.spec.sections:
             lay.add_input(f"{s.name}.pilot")
         for n in self.supply.input_names:
@@ -473,6 +529,8 @@ class Circuit:
                 lay.add_input(f"{c.name}.speed")
             else:
                 lay.add_input(f"{c.name}.f_ext")
+        for mo in self.spec.motors:
+            lay.add_input(f"{mo.name}.speed")
         for src in self.spec.sources():
             lay.add_input(f"{src}.p")
         return lay
@@ -528,16 +586,19 @@ class Circuit:
                 kin[c.name] = (cyl.geometry.min_length + X[f"{c.name}.s"], X[f"{c.name}.v"])
             q_chamber[f"{c.name}.head"] = 0.0
             q_chamber[f"{c.name}.rod"] = 0.0
+        for mo in self.spec.motors:
+            q_chamber[f"{mo.name}.a"] = 0.0
+            q_chamber[f"{mo.name}.b"] = 0.0
 
         def port_pressure(p: PortSpec):
-            if p.kind == "cylinder":
+            if p.is_chamber:
                 return X[f"{p.target}.p_{p.chamber}"]
             if p.kind == "source":
                 return U[f"{p.target}.p"]
             return P_TANK
 
         def deliver(p: PortSpec, q, pressure, sec: str, port: str) -> None:
-            if p.kind == "cylinder":
+            if p.is_chamber:
                 q_chamber[p.text()] = q_chamber[p.text()] + q
             elif p.kind == "source":
                 work_out[f"out.{sec}.{port}"] = pressure * q
@@ -615,6 +676,10 @@ class Circuit:
             out[f"{c.name}.stroke"] = stroke_position(cyl, length)
             out[f"{c.name}.speed"] = speed
 
+        for mo in self.spec.motors:
+            self._motor_equations(mo.name, X, U, q_chamber, rate, out, losses, work_out,
+                                  stored_fixed)
+
         for key in (*losses, *work_out):
             if key in out:
                 raise ValueError(f"output {key!r} defined twice (name clash in the circuit)")
@@ -633,6 +698,29 @@ class Circuit:
         xdot = [rate[n] for n in self.state_names]
         return xdot, out
 
+    def _motor_equations(self, name: str, X: Mapping[str, Any], U: Mapping[str, Any],
+                         q_chamber: Mapping[str, Any], rate: dict, out: dict, losses: dict,
+                         work_out: dict, stored_fixed: list) -> None:
+        """A motor's port pressures, torque, losses and work (twin.hydraulics.motor)."""
+        d = self.motors[name]
+        pa, pb, omega = X[f"{name}.p_a"], X[f"{name}.p_b"], U[f"{name}.speed"]
+        qa, qb = q_chamber[f"{name}.a"], q_chamber[f"{name}.b"]
+        mf = swing_drive_flows(d, pa, pb, omega, qa, qb, self.oil)
+        rate[f"{name}.p_a"] = mf.dp_a
+        rate[f"{name}.p_b"] = mf.dp_b
+        stored_fixed.append(comp.compression_power(mf.internals["q_net_a"], 0.0, pa))
+        stored_fixed.append(comp.compression_power(mf.internals["q_net_b"], 0.0, pb))
+        losses.update({f"loss.{name}.{k}": v for k, v in mf.losses.items()})
+        work_out[f"out.{name}.shaft"] = mf.internals["p_shaft_work"] - mf.losses["motor_friction"]
+        out[f"{name}.torque"] = mf.torque
+        out[f"{name}.p_a"] = pa
+        out[f"{name}.p_b"] = pb
+        out[f"{name}.q_a"] = qa
+        out[f"{name}.q_b"] = qb
+        out[f"{name}.speed"] = omega
+        for k in ("t_friction", "q_relief", "q_leak"):
+            out[f"{name}.{k}"] = mf.internals[k]
+
     def fixed_volumes(self) -> dict[str, float]:
         """Constant-volume pressure nodes of the circuit: state name -> volume (m^3)."""
         vp = self.valve
@@ -640,6 +728,10 @@ class Circuit:
         for s in self.spec.sections:
             out[f"{s.name}.p_int"] = vp.v_intermediate
             out[f"{s.name}.p_bridge"] = vp.v_bridge
+        for mo in self.spec.motors:
+            d = self.motors[mo.name]
+            out[f"{mo.name}.p_a"] = d.volume_a
+            out[f"{mo.name}.p_b"] = d.volume_b
         return out
 
     # ---------------------------------------------------------------- numeric interface

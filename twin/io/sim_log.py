@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from twin.hydraulics.circuit import SWING
 from twin.io import topics as tp
 from twin.io.log import RunLogWriter
 from twin.resources import data_path
@@ -38,6 +39,8 @@ TERRAIN_POINTS = 200
 _CYLINDER_OUTPUTS = ("force", "p_head", "p_rod", "q_head", "q_rod")
 _VALVE_OUTPUTS = ("x_spool", "x_comp", "f_piston", "p_int", "p_bridge", "p_a", "p_b",
                   "q_port_a", "q_port_b")
+#: circuit outputs of the swing drive topic (after "swing."), in field order
+_SWING_OUTPUTS = ("torque", "p_a", "p_b", "q_a", "q_b", "q_relief", "t_friction")
 #: pump topic fields from circuit outputs, from circuit states, and the shaft speed input
 _PUMP_OUTPUTS, _PUMP_OUTPUTS_AT = ("p_supply", "p_ls", "pump.q_out", "pump.torque"), [0, 1, 4, 8]
 _PUMP_STATES, _PUMP_STATES_AT = ("pump.alpha", "pump.p_c", "pump.x_fc", "pump.x_pc"), [2, 3, 5, 6]
@@ -124,11 +127,13 @@ class RunRecorder:
         self.model = model
         m, c = model.machine, model.circuit
         self.functions = model.functions
+        self.sections = model.sections  # the functions, and the swing with its drive
         self.joints = m.joint_names
         groups = list(model.loss_groups)
         self.topics = tp.excavator_topics(joints=self.joints, cylinders=self.functions,
-                                          sections=self.functions, losses=groups,
-                                          terrain_points=TERRAIN_POINTS)
+                                          sections=self.sections, losses=groups,
+                                          terrain_points=TERRAIN_POINTS,
+                                          swing_drive=model.swing_drive)
         override_meta, override_files = override_record(overrides or {})
         attachments = _attachments(model) | (extra_attachments or {}) | override_files
         s = model.settings
@@ -180,8 +185,9 @@ class RunRecorder:
         the terrain is due, as two groups with the terrain between them (the log's message
         order). Views of the row per topic; the writer copies the row: it is reused."""
         cylinders = [tp.CYLINDER_PREFIX + f for f in fs]
-        valves = [tp.VALVE_PREFIX + f for f in fs]
-        state = [tp.JOINTS, *cylinders, tp.PUMP, *valves, tp.SOIL]
+        valves = [tp.VALVE_PREFIX + f for f in self.sections]
+        swing = [tp.SWING_DRIVE] if self.model.swing_drive else []
+        state = [tp.JOINTS, *cylinders, tp.PUMP, *valves, *swing, tp.SOIL]
         commands = [tp.OPERATOR, tp.ENERGY]
         self._sample_group = self.writer.group(state + commands)
         self._state_group = self.writer.group(state)
@@ -207,12 +213,15 @@ class RunRecorder:
         position = np.arange(self._row.size)
         joints = position[at[tp.JOINTS]]
         cylinders = position[self._cylinder_block].reshape(len(fs), -1)
-        valves = position[self._valve_block].reshape(len(fs), -1)
+        valves = position[self._valve_block].reshape(len(self.sections), -1)
         pump = position[at[tp.PUMP]]
         y_to = [cylinders[:, 2:7].ravel(), pump[_PUMP_OUTPUTS_AT], valves.ravel()]
         y_from = [[o[f"{f}.{k}"] for f in fs for k in _CYLINDER_OUTPUTS],
                   [o[k] for k in _PUMP_OUTPUTS],
-                  [o[f"{f}.{k}"] for f in fs for k in _VALVE_OUTPUTS]]
+                  [o[f"{f}.{k}"] for f in self.sections for k in _VALVE_OUTPUTS]]
+        if model.swing_drive:
+            y_to.append(position[at[tp.SWING_DRIVE]])
+            y_from.append([o[f"{SWING}.{k}"] for k in _SWING_OUTPUTS])
         u_to = [cylinders[:, 0], cylinders[:, 1], pump[[_PUMP_SHAFT_AT]]]
         u_from = [model.u_len, model.u_speed_cyl, [model.u_shaft]]
         nq = joints.size // 2

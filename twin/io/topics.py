@@ -38,6 +38,7 @@ ENERGY = "/energy"
 TF = "/tf"
 CYLINDER_PREFIX = "/cylinder/"
 VALVE_PREFIX = "/valve/"
+SWING_DRIVE = "/swing_drive"
 
 #: cylinder anchor fields, world frame: A on the barrel (cap) end, B on the rod end
 ANCHOR_A = ("anchor_a_x_m", "anchor_a_y_m", "anchor_a_z_m")
@@ -96,6 +97,17 @@ VALVE_SECTION = TopicSpec("twin.ValveSectionState", [
     Field("q_b_m3s", "m3/s", "flow out of port B"),
 ], doc="flow-sharing valve section (Walvoil DPX 100)")
 
+SWING_DRIVE_STATE = TopicSpec("twin.SwingDriveState", [
+    Field("torque_nm", "N*m", "torque of the drive on the swing joint (positive: port A's "
+                              "direction, counter-clockwise seen from above)"),
+    Field("p_a_pa", "Pa", "motor port A pressure"),
+    Field("p_b_pa", "Pa", "motor port B pressure"),
+    Field("q_a_m3s", "m3/s", "flow into port A from the valve section"),
+    Field("q_b_m3s", "m3/s", "flow into port B from the valve section"),
+    Field("q_relief_m3s", "m3/s", "crossover relief flow, A to B"),
+    Field("friction_torque_nm", "N*m", "friction of motor, gear and slewing ring"),
+], doc="swing drive: motor and reduction gear on the swing joint (angle and rate: /joints)")
+
 SOIL_STATE = TopicSpec("twin.SoilState", [
     Field("depth_m", "m", "cutting depth of the bucket tip below the terrain"),
     Field("rake_rad", "rad", "rake angle of the bucket teeth"),
@@ -138,11 +150,14 @@ def energy_topic(losses: Sequence[str]) -> TopicSpec:
 
 def excavator_topics(*, joints: Sequence[str], cylinders: Sequence[str],
                      sections: Sequence[str], losses: Sequence[str],
-                     terrain_points: int) -> dict[str, TopicSpec]:
-    """All topics of a machine run (``/tf`` is added by the writer)."""
+                     terrain_points: int, swing_drive: bool = False) -> dict[str, TopicSpec]:
+    """All topics of a machine run (``/tf`` is added by the writer); ``swing_drive``: the
+    run's circuit has the swing drive."""
     topics = {JOINTS: joint_states_topic(joints), PUMP: PUMP_STATE}
     topics |= {CYLINDER_PREFIX + c: CYLINDER for c in cylinders}
     topics |= {VALVE_PREFIX + s: VALVE_SECTION for s in sections}
+    if swing_drive:
+        topics[SWING_DRIVE] = SWING_DRIVE_STATE
     topics |= {SOIL: SOIL_STATE, TERRAIN: terrain_topic(terrain_points),
                OPERATOR: operator_topic(sections), ENERGY: energy_topic(losses)}
     return topics

@@ -142,6 +142,11 @@ class TrackingOperator:
     for 0.12 s). The feedforward is the planned speed read ``anticipation_s`` (s) ahead: the
     operator knows the motion he wants and leads it by his own hand lag (precognitive
     control), so the lag does not make the planned motion late.
+
+    ``rate_gains`` (one per function, None: none): feedback on the speed error, the lead an
+    operator adds on a function that behaves as an inertia (McRuer's crossover model: lead
+    for a K/s^2 plant). The swing is one: braking it, the meter-out edge and not the
+    meter-in sets its speed, so a lever placed from the meter-in flow gain lets it overrun.
     """
 
     def __init__(self, functions: Sequence[str], plan: LengthPlan, gains: Sequence[FlowGain],
@@ -149,7 +154,8 @@ class TrackingOperator:
                  feedback_gain_1_s: float, max_fraction: float = 1.0,
                  v_deadband: float = 2e-3, integral_gain_1_s2: float | None = None,
                  integral_limit: float = 0.05, hand_time_constant: float = 0.08,
-                 anticipation_s: float = 0.0) -> None:
+                 anticipation_s: float = 0.0, rate_gains: Sequence[float] | None = None
+                 ) -> None:
         self.functions = tuple(functions)
         self.plan = plan
         self.gains = tuple(gains)
@@ -165,6 +171,7 @@ class TrackingOperator:
         # flips the spool faster than the boom's oil column can follow
         self.hand_tau = float(hand_time_constant)
         self.anticipation = float(anticipation_s)  # s: feedforward read ahead on the plan
+        self.rate_gains = None if rate_gains is None else [float(g) for g in rate_gains]
         self._area_head, self._area_rod = self.area_head.tolist(), self.area_rod.tolist()
         # a plan that gives float lists itself (twin.cosim.TipPlan: lists, speeds) saves
         # the arrays and their conversion back at every step; any other plan is converted
@@ -189,6 +196,9 @@ class TrackingOperator:
         err = [r - x for r, x in zip(l_ref, lengths.tolist(), strict=True)]
         k = self.k
         v_cmd = [v + k * e for v, e in zip(v_ref, err, strict=True)]
+        if self.rate_gains is not None:  # the lead: less lever when running ahead
+            v_cmd = [c - g * (v - r) for c, g, v, r in
+                     zip(v_cmd, self.rate_gains, speeds.tolist(), v_ref, strict=True)]
         if state is not None:
             dt = max(t - state.t, 0.0)
             lim = self.integral_limit
