@@ -255,6 +255,26 @@ def test_an_override_written_as_a_table_can_be_set_by_value(tmp_path, capsys):
     assert parameter_overrides(sc).pump["pc.setting"][0] == pytest.approx(220e5)
 
 
+def test_an_override_given_twice_by_a_quoted_dotted_key_is_refused():
+    """{"fc.preload_shift": ..., "fc": {"preload_shift": ...}} (a quoted key and the same
+    key nested): the first value was silently lost."""
+    with pytest.raises(TwinInputError) as err:
+        _pump({"fc.preload_shift": "-0.2 mm", "fc": {"preload_shift": "-0.3 mm"}})
+    assert (err.value.file, err.value.field) == ("s.toml",
+                                                 "circuit.pump_overrides.fc.preload_shift")
+    assert err.value.problem.startswith("given twice")
+
+
+def test_a_set_replaces_an_override_written_as_a_quoted_dotted_key(tmp_path):
+    scenario = tmp_path / "q.toml"
+    scenario.write_text(TABLE.read_text() + '\n[circuit.pump_overrides]\n'
+                                            '"fc.preload_shift" = "-0.2 mm"\n')
+    from twin.sweep import scenario_with  # noqa: PLC0415
+
+    sc, _ = scenario_with(scenario, ["circuit.pump_overrides.fc.preload_shift=-0.1 mm"])
+    assert parameter_overrides(sc).pump["fc.preload_shift"][0] == pytest.approx(-0.1e-3)
+
+
 def test_a_machine_override_given_by_set_names_the_set(capsys, tmp_path):
     """Machine overrides are checked when the model is built (their keys follow the machine
     file): an error there names the --set too, as a scenario check's does."""

@@ -84,6 +84,15 @@ def test_bad_files_are_refused_with_file_field_and_expectation(tmp_path, old, ne
     assert err.value.expected
 
 
+def test_a_parameter_given_twice_by_a_quoted_dotted_key_is_refused(tmp_path):
+    """TOML holds "spool.mass" and [spool] mass as two keys: one of them was silently lost."""
+    path = write(tmp_path, '"spool.mass" = { value = 5, unit = "g", source = "x" }\n' + GOOD)
+    with pytest.raises(TwinInputError) as err:
+        load_params(path, SCHEMA)
+    assert (err.value.file, err.value.field) == (str(path), "spool.mass")
+    assert err.value.problem.startswith("given twice")
+
+
 def test_missing_file_and_bad_toml(tmp_path):
     with pytest.raises(TwinInputError, match="file not found"):
         load_params(tmp_path / "nope.toml", SCHEMA)

@@ -105,14 +105,23 @@ def _is_param(node: Mapping[str, Any]) -> bool:
     return "value" in node or "x" in node or "values" in node or "text" in node
 
 
-def _flatten(doc: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+def _flatten(doc: Mapping[str, Any], prefix: str = "", *, file: str | None = None,
+             field: str = "") -> dict[str, Any]:
+    """Parameters by dotted name. A quoted key holding a dot (``"fc.mass" = ...``) and the
+    same name by nesting (``fc.mass = ...`` or ``[fc]``) are two TOML keys but one parameter:
+    refused (``field``: what names the document in the message), not one silently lost."""
     out: dict[str, Any] = {}
     for key, node in doc.items():
         name = f"{prefix}{key}"
         if isinstance(node, Mapping) and not _is_param(node):
-            out.update(_flatten(node, name + "."))
+            inner = _flatten(node, name + ".", file=file, field=field)
         else:
-            out[name] = node
+            inner = {name: node}
+        for twice in inner.keys() & out.keys():
+            raise TwinInputError("given twice (a quoted dotted key and the same key nested)",
+                                 file=file, field=f"{field}.{twice}" if field else twice,
+                                 expected="each parameter once")
+        out.update(inner)
     return out
 
 
@@ -228,7 +237,7 @@ def parse_params(doc: Mapping[str, Any], schema: Mapping[str, Spec], *, file: st
                  name: str = "", text: str = "") -> ParamSet:
     """Check a parsed TOML document against ``schema``; values to SI."""
     meta = dict(doc.get("meta", {})) if isinstance(doc.get("meta", {}), Mapping) else {}
-    flat = _flatten({k: v for k, v in doc.items() if k != "meta"})
+    flat = _flatten({k: v for k, v in doc.items() if k != "meta"}, file=file)
     unknown = sorted(set(flat) - set(schema))
     if unknown:
         close = ", ".join(sorted(schema)[:6])
@@ -292,7 +301,7 @@ def parse_overrides(entries: Mapping[str, Any], schema: Mapping[str, Spec], *,
     Errors are one :class:`TwinInputError` naming ``file`` and ``field.<key>`` (``file``
     None and ``field`` "": values from a command line, named by their key alone)."""
     out: dict[str, tuple[Any, str]] = {}
-    for key, node in _flatten(entries).items():
+    for key, node in _flatten(entries, file=file, field=field).items():
         name = f"{field}.{key}" if field else key
         spec = schema.get(key)
         if spec is None:

@@ -192,6 +192,15 @@ def _one_parameter(node: Any) -> bool:
     return isinstance(node, dict) and "value" in node and "unit" in node
 
 
+def _quoted_key(node: dict, rest: Sequence[tuple[str, int | None]]) -> str | None:
+    """The key of ``node`` that is the rest of a field path written as one quoted TOML key
+    (``"fc.preload_shift"``, an override's dotted name), if ``node`` has one."""
+    if len(rest) < 2 or any(index is not None for _, index in rest):
+        return None
+    dotted = ".".join(name for name, _ in rest)
+    return dotted if dotted in node else None
+
+
 def _set(doc: dict, key: str, value: Any, where: str) -> None:
     node: Any = doc
     path = field_path(key, f"{where} {key}")
@@ -200,6 +209,10 @@ def _set(doc: dict, key: str, value: Any, where: str) -> None:
         if not isinstance(node, dict):
             raise TwinInputError("a part of the path is not a table", field=key,
                                  expected="a path through tables to one value")
+        quoted = _quoted_key(node, path[depth:])
+        if quoted is not None:  # the file wrote the rest as one key: "fc.preload_shift" = ...
+            node[quoted] = value
+            return
         if index is None and last:
             if isinstance(node.get(name), dict | list) and not _one_parameter(node[name]):
                 raise TwinInputError("is a table or a list, not a single value", field=key,
