@@ -13,6 +13,13 @@ def test_values_are_toml_scalars_and_a_bare_word_is_a_string():
     assert parse_axis("x=true").values == (True,)
 
 
+def test_a_number_with_any_unit_is_a_quantity_for_the_override_to_check():
+    """``17 °`` (a unit of twin.units) was refused as "cannot read the value", and so was
+    ``-0.2 µm``, whose problem is the unit (the override says so)."""
+    axis = parse_axis("circuit.pump_overrides.pump.swash_max=17 °,40 °C,-0.2 µm,2 1/s")
+    assert axis.values == ("17 °", "40 °C", "-0.2 µm", "2 1/s")
+
+
 @pytest.mark.parametrize("text,says", [
     ("engine.speed_rpm", "needs KEY=V1,V2"),
     ("=1,2", "needs KEY=V1,V2"),
