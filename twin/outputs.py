@@ -50,7 +50,7 @@ def check_output(out: Path, *, field: str | None, force: bool, suffix: str | Non
                              expected="a file name")
     named = inputs.items() if isinstance(inputs, Mapping) else [(None, p) for p in inputs or ()]
     for name, path in named:
-        if path is not None and _same_file(out, Path(path)):
+        if path is not None and same_file(out, Path(path)):
             what = f"is the {name}: writing there would overwrite the input" if name else \
                 "would overwrite an input file"
             raise TwinInputError(what, file=out, field=field, expected="another file name")
@@ -96,7 +96,8 @@ def make_folder(folder: Path, *, field: str) -> None:
                              field=field) from None
 
 
-def _same_file(a: Path, b: Path) -> bool:
+def same_file(a: Path, b: Path) -> bool:
+    """Whether ``a`` and ``b`` are one existing file (also through links)."""
     return a.exists() and b.exists() and a.samefile(b)  # also through links
 
 

@@ -236,6 +236,20 @@ def test_refusals_are_one_line(tmp_path, capsys, case):
     assert out.is_file() if case == "out_is_a_file" else not out.exists()
 
 
+@pytest.mark.parametrize("name", ["motion.png", "index.html", "soil.png"])
+def test_a_log_named_as_a_report_file_in_dir_is_never_replaced(tmp_path, capsys, name):
+    """``twin report DIR/motion.png -o DIR --force`` replaced the log by its own plot (and a
+    log called soil.png was removed, as an earlier report's plot)."""
+    out = tmp_path / "rep"
+    out.mkdir()
+    log = write_pump_and_boom(out / name, [17.0, 18.0], [0.0, 0.01])
+    before = log.read_bytes()
+    line = _refused(["report", str(log), "-o", str(out), "--force"], capsys)
+    assert line == (f"twin report: {log}: -o: is the input log: the report would overwrite "
+                    "it (expected another directory for the report)")
+    assert [p.name for p in out.iterdir()] == [name] and log.read_bytes() == before
+
+
 def test_a_file_that_appears_while_the_report_is_drawn_is_not_replaced(tmp_path):
     """Another process writes DIR/b.png after the check: without --force the report is
     refused at the rename and what it had put in place is removed; the other file stays."""

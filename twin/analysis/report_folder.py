@@ -15,7 +15,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 from twin.errors import TwinInputError
-from twin.outputs import check_folder, fresh_part_path, make_folder, put_if_absent
+from twin.outputs import check_folder, fresh_part_path, make_folder, put_if_absent, same_file
 
 INDEX = "index.html"
 #: what a refused folder is asked to be instead, when the command has no --force
@@ -23,10 +23,19 @@ NO_FORCE = "an empty or new directory, or remove it"
 
 
 def check_report_dir(out: Path, files: Sequence[Path], *, field: str = "--report",
-                     force: bool = False, expected: str = NO_FORCE) -> None:
+                     force: bool = False, expected: str = NO_FORCE,
+                     inputs: Mapping[str, Path] | None = None) -> None:
     """Refuse a report folder that is a file (or inside one), or (unless ``force``) that
-    already holds one of ``files``; ``expected`` is the remedy the message names."""
+    already holds one of ``files``; ``expected`` is the remedy the message names.
+    ``inputs``: what each input is called (``"input log"``) -> its path; one of ``files``
+    that is an input is refused even with ``force`` (the report would replace it)."""
     check_folder(out, field=field, expected="a directory for the report")
+    for name, source in (inputs or {}).items():
+        for path in files:
+            if same_file(path, source):
+                raise TwinInputError(f"is the {name}: the report would overwrite it",
+                                     file=path, field=field,
+                                     expected="another directory for the report")
     for path in files:
         if path.is_dir() or (path.exists() and not force):
             raise TwinInputError("a report is already here", file=path, field=field,

@@ -32,11 +32,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def execute(args: argparse.Namespace) -> int:
     from twin.analysis.report_folder import INDEX, check_report_dir
-    from twin.analysis.run_report import REMEDY
+    from twin.analysis.run_report import REMEDY, REPORT_PNGS
 
-    # the folder before the log is read: a wrong -o costs nothing
-    check_report_dir(args.out, [args.out / INDEX], field=FIELD, force=args.force,
-                     expected=REMEDY)
+    # the folder before the log is read: a wrong -o costs nothing. Every file a report may
+    # write (or, with --force, remove) is checked against the log: a log called motion.png
+    # in DIR was replaced by the plot
+    files = [args.out / name for name in (INDEX, *sorted(REPORT_PNGS))]
+    check_report_dir(args.out, files, field=FIELD, force=args.force, expected=REMEDY,
+                     inputs={"input log": args.log})
     from twin.analysis.run_report import write_run_report
     from twin.io.reader import RunLog
 
