@@ -322,6 +322,21 @@ def test_open_errors_are_one_line(tmp_path: Path, make, message: str) -> None:
     assert "\n" not in str(info.value) and str(path) in str(info.value)
 
 
+def test_a_damaged_attachment_is_refused_not_used(run_log: Path, tmp_path: Path) -> None:
+    """The mcap reader skips attachment CRCs: a scenario with one digit changed was read as
+    if it were the one the run used."""
+    data = bytearray(run_log.read_bytes())
+    at = data.index(b"duration = 2.0")
+    data[at + len("duration = ")] = ord("3")  # still valid TOML
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(TwinInputError) as info:
+        RunLog.open(bad)
+    assert info.value.one_line() == (f"{bad}: corrupt MCAP attachment 'scenario.toml' (CRC "
+                                     "mismatch) (expected an undamaged log)")
+    assert RunLog.open(run_log).attachments["scenario.toml"].data.endswith(b"2.0\n")
+
+
 def test_unknown_topic_and_field(run_log: Path) -> None:
     log = RunLog.open(run_log)
     with pytest.raises(TwinInputError, match="no topic '/nope'"):

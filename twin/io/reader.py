@@ -526,7 +526,22 @@ def _read_index(path: Path) -> _Contents | None:
         except Exception as exc:  # any damage to the summary section
             raise TwinInputError(f"corrupt MCAP summary ({type(exc).__name__}: {exc})",
                                  file=path) from None
+        _check_attachment_crcs(fh, summary.attachment_indexes, path)
     return contents
+
+
+def _check_attachment_crcs(fh: Any, indexes: Iterable[Any], path: Path) -> None:
+    """Refuse an attachment whose bytes do not match its CRC. The mcap reader skips that
+    check: a damaged scenario or parameter file attached to a log was used as it read
+    (a flipped digit still parses). The CRC covers the record from its log time to its
+    data (the bytes after the opcode and length, before the CRC); 0 means none written."""
+    for index in indexes:
+        fh.seek(index.offset)
+        record = fh.read(index.length)
+        stored = int.from_bytes(record[-4:], "little") if len(record) == index.length else -1
+        if stored != 0 and zlib.crc32(record[9:-4]) != stored:
+            raise TwinInputError(f"corrupt MCAP attachment {index.name!r} (CRC mismatch)",
+                                 file=path, expected="an undamaged log")
 
 
 def _scan(path: Path, *, wanted: set[str], sink: Any) -> _Contents:
