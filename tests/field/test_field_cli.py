@@ -95,6 +95,11 @@ BAD = {
     "header_only": ("time_s,p_pump_bar\n", [], ["no data rows"]),
     "one_sample": ("time_s,p_pump_bar\n0,1\n", [], ["1 sample(s)", "at least 2"]),
     "only_time": ("time_s\n0\n0.01\n", [], ["no data column"]),
+    # beyond a time in ns: a traceback at the MCAP writer (OverflowError, struct.error)
+    "time_beyond_ns": ("time_s,p_pump_bar\n0,1\n1e300,2\n", [],
+                       ["time: time 1e+300 s at row 3", "within ±9e+09 s"]),
+    "time_in_ns_read_as_s": ("time_s,p_pump_bar\n1700000000000000000,1\n"
+                             "1700000000010000000,2\n", [], ["time 1.7e+18 s at row 3"]),
     "mapped_absent": ("t [s],Pump P [MPa]\n0,1\n0.1,2\n",
                       ['[columns]\n"t [s]" = "time"\n"Pump P [MPa]" = "p_pump"\n'
                        '"LS [bar]" = "p_ls"\n'],

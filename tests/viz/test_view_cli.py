@@ -206,3 +206,17 @@ def test_bad_field_log_is_one_line(tmp_path: Path, run_log: Path,
                  "--field", str(tmp_path / "missing.csv")]) == 2
     assert capsys.readouterr().err.count("\n") == 1
     assert not (tmp_path / "x.rrd").exists()
+
+
+def test_a_field_time_beyond_the_time_line_is_one_line(tmp_path: Path, run_log: Path,
+                                                       capsys: pytest.CaptureFixture[str]
+                                                       ) -> None:
+    """1e300 s gave the recording null time stamps, two RuntimeWarnings and exit 0."""
+    field = tmp_path / "field.csv"
+    field.write_text("time_s,p_pump_bar\n0,1\n1e300,2\n")
+    assert main(["view", str(run_log), "--rrd", str(tmp_path / "x.rrd"),
+                 "--field", str(field)]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"twin view: {field}: time: time 1e+300 s at row 3 (expected times within "
+                   "±9e+09 s (a time in ms or ns read as seconds?))\n")
+    assert not (tmp_path / "x.rrd").exists()

@@ -75,6 +75,10 @@ from twin.results import TimeSeries
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 
+#: Largest time stamp (s, either sign) of a field log: ~285 years, what a time in nanoseconds
+#: holds in MCAP (uint64 from the log's start) and in the viewer (int64); Unix time in s fits.
+#: 1e300 s stopped twin import -o with a traceback and gave the viewer null time stamps.
+MAX_TIME_S = 9e9
 #: An interval longer than this many median intervals is a gap (not interpolated across).
 GAP_FACTOR = 5.0
 #: An interval differing from the median by more than this fraction is irregular.
@@ -984,6 +988,19 @@ def _build(where: str, table: _Table, mapping: Mapping | None) -> FieldLog:
                     table.simulated)
 
 
+def check_time_range(log: FieldLog) -> None:
+    """Refuse a time stamp beyond :data:`MAX_TIME_S` (what a log in nanoseconds holds),
+    naming its row; for the writers of such logs (``twin import -o``, the viewer)."""
+    t = log.time
+    beyond = np.flatnonzero(np.abs(t) > MAX_TIME_S)
+    if beyond.size:
+        i = int(beyond[0]) if t[beyond[0]] < 0 else int(beyond[-1])  # t is sorted
+        row = int(log.rows[i]) if log.rows is not None else i + 2
+        raise TwinInputError(f"time {t[i]:g} s at row {row}", file=log.source, field="time",
+                             expected=f"times within ±{MAX_TIME_S:g} s (a time in ms or ns "
+                                      "read as seconds?)")
+
+
 def si_unit(dimension: str) -> str:
     """The SI unit a channel of ``dimension`` is stored in (``"pressure" -> "Pa"``)."""
     if dimension in SI_UNIT:
@@ -1134,6 +1151,7 @@ def write_field_mcap(log: FieldLog, path: str | Path, *,
     from twin.io.log import RunLogWriter
     from twin.io.schemas import TopicSpec
 
+    check_time_range(log)
     try:
         groups = _field_groups(log)
         topics = {topic: TopicSpec(f"twin.Field{topic.rsplit('/', 1)[1].capitalize()}",

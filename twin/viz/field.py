@@ -17,7 +17,7 @@ import numpy as np
 import rerun as rr
 
 from twin import units
-from twin.io.field import FieldLog, channel_table, read_field_log
+from twin.io.field import FieldLog, channel_table, check_time_range, read_field_log
 from twin.results import edge_name
 from twin.viz.blueprint import SeriesPlan, SeriesTab, SeriesView
 from twin.viz.recording import sim_time
@@ -26,7 +26,11 @@ FIELD_TAB = "field"
 
 
 def load_field(path: str | Path) -> FieldLog:
-    return read_field_log(path)
+    """The measured log of ``twin view --field``, its times within what the recording's
+    nanosecond time line holds (1e300 s gave null time stamps and two warnings)."""
+    log = read_field_log(path)
+    check_time_range(log)
+    return log
 
 
 @dataclass(frozen=True)
