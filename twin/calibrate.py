@@ -403,10 +403,20 @@ def _search(problem: _Problem, lower: np.ndarray, upper: np.ndarray,
 # the new parameter-set file
 
 
+#: the source's words for a fit that gave no standard deviation (NaN sigma)
+NO_SIGMA = "no standard deviation (no Jacobian at the estimate)"
+
+
 def calibrated_source(log_name: str, date: str, sigma: float, unit: str) -> str:
-    """``calibrated: <field log name>, <date>, ± <sigma> <unit>``."""
+    """``calibrated: <field log name>, <date>, ± <sigma> <unit>`` (:data:`NO_SIGMA` in
+    place of ``± nan`` when the fit gave none)."""
     shown = "" if unit == "1" else f" {unit}"
-    return f"calibrated: {log_name}, {date}, ± {sigma:.2g}{shown}"
+    return f"calibrated: {log_name}, {date}, {_plus_minus(sigma, shown)}"
+
+
+def _plus_minus(sigma: float, unit: str) -> str:
+    """``± 0.25 bar``, or :data:`NO_SIGMA` for a NaN sigma; ``unit`` with its space."""
+    return f"± {sigma:.2g}{unit}" if math.isfinite(sigma) else NO_SIGMA
 
 
 def _entry_span(text: str, section: str, key: str) -> tuple[int, int]:
@@ -477,7 +487,7 @@ def rewrite_parameters(text: str, fitted: dict[str, tuple[float, float]], log_na
         if spec.is_scale:
             y = ", ".join(_number(v * value) for v in entry["y"])
             x = ", ".join(_number(v) for v in entry["x"])
-            source = (f"calibrated: {log_name}, {date}, ± {100 * sigma:.2g} % "
+            source = (f"calibrated: {log_name}, {date}, {_plus_minus(100 * sigma, ' %')} "
                       f"(area scale {value:.4g} on: {entry['source']})")
             new = (f'{{ x = [{x}], x_unit = {_toml_string(entry["x_unit"])}, y = [{y}], '
                    f'y_unit = {_toml_string(entry["y_unit"])}, source = {_toml_string(source)} }}')

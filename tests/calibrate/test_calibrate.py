@@ -115,6 +115,24 @@ def test_rewrite_keeps_the_format_and_every_other_line():
     assert doc["swash"]["hold_offset"]["value"] == 5.0
 
 
+def test_a_fit_without_sigma_writes_no_nan_into_the_source():
+    """A fit stopped by --max-replays before a Jacobian wrote 'source = "..., ± nan mm"'."""
+    pump = load_pump()
+    nan = float("nan")
+    text = cal.rewrite_parameters(pump.source.text, {"fc.preload_shift": (-0.1e-3, nan),
+                                                     "meter_in.area_scale": (0.5, nan)},
+                                  "field.csv", "2026-01-02", "pump")
+    entry = tomllib.loads(text)["fc"]["preload_shift"]
+    assert entry["source"] == ("calibrated: field.csv, 2026-01-02, no standard deviation "
+                               "(no Jacobian at the estimate)")
+    valve = load_dpx100()
+    text = cal.rewrite_parameters(valve.params.text, {"meter_in.area_scale": (0.5, nan)},
+                                  "field.csv", "2026-01-02", "valve")
+    assert "± nan" not in text
+    assert "2026-01-02, no standard deviation (no Jacobian at the estimate) (area scale 0.5" \
+        in text
+
+
 def test_unknown_parameter_is_named_and_exits_2(tmp_path, capsys):
     with pytest.raises(TwinInputError, match="pump.leak_dia"):
         cal.parse_names("swash.damping,pump.leak_dia")
