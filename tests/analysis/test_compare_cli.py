@@ -207,6 +207,26 @@ def test_channel_paired_with_another_run_field(tmp_path, capsys):
     assert "CH=/topic/field" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize(("pairing", "run_kind", "says"), [
+    ("p_pump=/pump/p_nope_pa", "run", "p_pump=/pump/p_nope_pa: /pump has no field 'p_nope_pa' "
+                                      "(expected one of p_s_pa, "),
+    ("p_pump=/nope/p_s_pa", "run", "p_pump=/nope/p_s_pa: the run log has no topic /nope "
+                                   "(expected one of /pump)"),
+    ("p_pump=/pump/p_s_pa", "field", "p_pump=/pump/p_s_pa: RUN is a field log, not a twin run "
+                                     "log (expected CH=/topic/field with a twin run log as RUN, "
+                                     "or CH)"),
+])
+def test_a_pairing_the_run_cannot_give_is_named(tmp_path, capsys, pairing, run_kind, says):
+    """The pairing was dropped silently: "no channel in common", or the channel compared
+    through the table instead (RUN a field log)."""
+    measured = write_field_csv(tmp_path / "m.csv", T)
+    run = (write_run_log(tmp_path / "run.mcap") if run_kind == "run"
+           else write_field_csv(tmp_path / "r.csv", T))
+    assert main(["compare", str(measured), str(run), "--channels", pairing]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"twin compare: {run}: --channels: {says}") and err.count("\n") == 1
+
+
 def test_logs_that_do_not_overlap_are_named(tmp_path, capsys):
     measured = write_field_csv(tmp_path / "m.csv", T[:100])
     later = write_field_csv(tmp_path / "later.csv", T[:100] + 20.0)
