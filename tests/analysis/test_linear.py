@@ -226,6 +226,14 @@ def test_twin_modes_response_options(capsys):
         assert err.count("\n") == 1 and field in err
 
 
+def test_twin_modes_freqs_without_a_response_is_one_line(capsys):
+    """--freqs-hz without --response was ignored: exit 0 and no response printed."""
+    assert main(["modes", "--at-s", "0.5", "--freqs-hz", "1,2"]) == 2
+    assert capsys.readouterr().err == ("twin modes: --freqs-hz: frequencies without a "
+                                       "--response (expected --response INPUT:OUTPUT as "
+                                       "well)\n")
+
+
 def test_twin_modes_checks_names_before_the_run(capsys, monkeypatch):
     import twin.cosim
 

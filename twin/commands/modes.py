@@ -18,6 +18,7 @@ from twin.errors import TwinInputError
 from twin.resources import bundled_path
 
 DEFAULT_SCENARIO = "table-7-10-duty-cycle.toml"
+DEFAULT_FREQS_HZ = "0.1,0.2,0.5,1,2,5,10,20,50"
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -36,8 +37,9 @@ def configure(p: argparse.ArgumentParser) -> None:
                    help="also the frequency response from an input (boom.pilot, ..., "
                         "shaft_speed) to a circuit output or state (boom.speed, p_ls, ...), "
                         "SI units; repeatable")
-    p.add_argument("--freqs-hz", default="0.1,0.2,0.5,1,2,5,10,20,50",
-                   help="frequencies of --response (Hz, comma-separated)")
+    p.add_argument("--freqs-hz", default=None,
+                   help=f"frequencies of --response (Hz, comma-separated; default "
+                        f"{DEFAULT_FREQS_HZ})")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario field by its dotted path (as twin run --set)")
     p.add_argument("--json", action="store_true", help="print the modes as one JSON object")
@@ -55,7 +57,10 @@ def execute(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.share) and 0.0 < args.share <= 1.0):
         raise TwinInputError(f"share {args.share:g}", field="--share", expected="0 < share <= 1")
     pairs = [_pair(text) for text in args.response]
-    freqs = _freqs(args.freqs_hz)
+    freqs = _freqs(args.freqs_hz or DEFAULT_FREQS_HZ)
+    if args.freqs_hz is not None and not pairs:  # else silently ignored
+        raise TwinInputError("frequencies without a --response", field="--freqs-hz",
+                             expected="--response INPUT:OUTPUT as well")
     sc, overrides = scenario_and_overrides(path, args.set)
     # past the scenario's end too: the machine at rest after its cycle is a state to study
     checked_duration(args.at_s, sc.run.macro_step_ms, field="--at-s", file=path, what="time")
