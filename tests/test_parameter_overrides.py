@@ -79,6 +79,8 @@ def test_a_table_is_replaced_by_an_inline_table_and_checked_like_the_file():
     ({"fc": {"preload_shift": "nan mm"}}, "fc.preload_shift", "not finite"),
     ({"fc": {"mass": "-3 g"}}, "fc.mass", "value -3 g is not positive"),
     ({"fc": 3}, "fc", "unknown parameter 'fc'"),
+    ({"fc": {"mass": {"value": 20, "unit": "g", "sorce": "typo"}}}, "fc.mass.sorce",
+     "unknown key 'sorce' in the entry"),
 ])
 def test_a_bad_pump_override_is_one_line_naming_the_field(entries, field, says):
     with pytest.raises(TwinInputError) as err:

@@ -71,6 +71,10 @@ def test_good_file_in_si(tmp_path):
          "True is not a number"),
         ('y = [0, 1, 3]', 'y = [0, "1", 3]', "area.y", "not a number"),
         ('y = [0, 1, 3]', 'y = [0, false, 3]', "area.y", "not a number"),
+        # a key the entry does not have was ignored without a word
+        ('unit = "cm3", ', 'unit = "cm3", min = 1, ', "chamber.volume.min",
+         "unknown key 'min' in the entry"),
+        ('y_unit = "mm2"', 'y_unit = "mm2"\nsorce = "typo"', "area.sorce", "unknown key"),
     ],
 )
 def test_bad_files_are_refused_with_file_field_and_expectation(tmp_path, old, new, field,

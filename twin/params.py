@@ -193,12 +193,14 @@ def _parse_one(name: str, node: Any, spec: Spec, file: str) -> tuple[Any, str]:
                              expected="where the value comes from (thesis table, data sheet, "
                                       "or 'assumed: <reason>')")
     if spec.kind == "text":
+        _refuse_other_keys(node, ("text", "value", "source"), name, file)
         return str(node.get("text", node.get("value", ""))), source
     if spec.kind == "table":
         for k in ("x", "y"):
             if k not in node:
                 raise TwinInputError(f"table without {k}", file=file, field=name,
                                      expected="x, x_unit, y, y_unit")
+        _refuse_other_keys(node, ("x", "x_unit", "y", "y_unit", "source"), name, file)
         xu = _unit(node, "x_unit", spec.x_dim or "1", name, file)
         yu = _unit(node, "y_unit", spec.dim, name, file)
         x = units.to_si(_number_array(node["x"], f"{name}.x", file), xu)
@@ -224,6 +226,7 @@ def _parse_one(name: str, node: Any, spec: Spec, file: str) -> tuple[Any, str]:
     if key not in node:
         raise TwinInputError(f"missing {key}", file=file, field=name,
                              expected=f"{key} = ... with unit")
+    _refuse_other_keys(node, (key, "unit", "source"), name, file)
     unit = _unit(node, "unit", spec.dim, name, file)
     arr = units.to_si(_number_array(node[key], name, file), unit)
     if spec.kind == "scalar" and arr.ndim != 0:
@@ -231,6 +234,16 @@ def _parse_one(name: str, node: Any, spec: Spec, file: str) -> tuple[Any, str]:
                              expected="one number")
     _check_range(arr, spec, name, file, unit)
     return (float(arr) if arr.ndim == 0 else arr), source
+
+
+def _refuse_other_keys(node: Mapping[str, Any], allowed: tuple[str, ...], name: str,
+                       file: str) -> None:
+    """A key an entry does not have is a typo or a misplaced setting (``{ value = 1,
+    unit = "mm", min = 0 }``): it was ignored without a word."""
+    other = [k for k in node if k not in allowed]
+    if other:
+        raise TwinInputError(f"unknown key {other[0]!r} in the entry", file=file,
+                             field=f"{name}.{other[0]}", expected=", ".join(allowed))
 
 
 def parse_params(doc: Mapping[str, Any], schema: Mapping[str, Spec], *, file: str,
