@@ -46,7 +46,8 @@ MAX_CASES = 10_000
 COMPLETE, DIVERGED, ERROR, INTERRUPTED = "complete", "diverged", "error", "interrupted"
 
 _SEGMENT = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\[([1-9][0-9]*)\])?$")
-_BARE_WORD = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*$")
+#: a bare word (a string without quotes): letters of any script (``Grüße``), digits, _ and -
+_BARE_WORD = re.compile(r"^[^\W\d][\w\-]*$")
 #: a number with its unit, as a parameter override takes it (``fc.preload_shift=-0.2 mm``);
 #: any unit text (``17 °``, ``40 °C``, ``2 1/s``): the override names a unit it does not know
 _QUANTITY = re.compile(r"^[-+]?[0-9.]+(?:[eE][-+]?[0-9]+)?\s+[^\s,\"'\[\]{}=#][^\s,]*$")

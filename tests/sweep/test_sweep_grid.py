@@ -11,6 +11,8 @@ def test_values_are_toml_scalars_and_a_bare_word_is_a_string():
     assert axis.key == "soil.type" and axis.values == ("clay", "dense_sand", "a,b")
     assert parse_axis("engine.speed_rpm=1000,1500.5,2e3").values == (1000, 1500.5, 2000.0)
     assert parse_axis("x=true").values == (True,)
+    # a word in another script was "cannot read the value" without quotes
+    assert parse_axis("meta.name=Grüße,ёлка").values == ("Grüße", "ёлка")
 
 
 def test_a_number_with_any_unit_is_a_quantity_for_the_override_to_check():
