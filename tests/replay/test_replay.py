@@ -250,6 +250,21 @@ def test_engine_rpm_out_of_range_is_refused(tmp_path, capsys, rpm):
     assert not (tmp_path / "n.mcap").exists()
 
 
+def test_an_unknown_soil_names_the_option_before_the_log_is_read(tmp_path, capsys,
+                                                                  monkeypatch):
+    """The model's check named the scenario field soil.type, which the user did not write."""
+    def unread(*args, **kwargs):
+        raise AssertionError("the log was read before --soil was checked")
+
+    monkeypatch.setattr("twin.io.field.read_field_log", unread)
+    code, err = replay_exit([str(short_log(tmp_path, rows=10)), "-o", str(tmp_path / "r.mcap"),
+                             "--mode", "full", "--soil", "peat"], capsys)
+    assert code == 2
+    assert err == ("twin replay: --soil: unknown soil type 'peat' (expected one of clay, "
+                   "dense_sand, gravel, loam, loose_sand, or none)")
+    assert not (tmp_path / "r.mcap").exists()
+
+
 def test_log_stretched_by_a_wrong_time_stamp_names_the_row(tmp_path, capsys):
     """One time stamp of 1e300 s imported with a warning, then replay asked numpy for
     1e303 steps: 'Maximum allowed size exceeded'."""

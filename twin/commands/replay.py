@@ -71,6 +71,8 @@ def execute(args: argparse.Namespace) -> int:
                              field="--pump/--valve", expected="[circuit] pump/valve in --scenario")
     if args.mode == "hydraulics" and args.soil is not None:
         print("twin replay: note: --soil is used by --mode full only", file=sys.stderr)
+    if args.mode == "full" and args.soil is not None:
+        _check_soil(args.soil)
     scenario = load_scenario(args.scenario) if args.scenario else None
     base = Path(args.scenario).parent if args.scenario else None
     pump, valve = rp.pump_and_valve(scenario, base, args.pump, args.valve,
@@ -110,3 +112,14 @@ def execute(args: argparse.Namespace) -> int:
         print(f"twin replay: note: {note}")
     print(f"twin replay: figures: twin compare {field} {out}")
     return 0
+
+
+def _check_soil(soil: str) -> None:
+    """``--soil`` before the log is read and the machine built; the model's own check named
+    the scenario field ``soil.type``, which the user did not write."""
+    from twin.soil import load_soils  # noqa: PLC0415
+
+    known = load_soils()
+    if soil != "none" and soil not in known:
+        raise TwinInputError(f"unknown soil type {soil!r}", field="--soil",
+                             expected=f"one of {', '.join(sorted(known))}, or none")
