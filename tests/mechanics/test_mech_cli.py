@@ -193,3 +193,14 @@ def test_demo_fall_that_would_never_end_is_refused(tmp_path, capsys, monkeypatch
     monkeypatch.setattr("twin.mechanics.passive.passive_fall", _no_fall)
     line = run_bad(["machine", "--demo-fall", str(tmp_path / "f.json"), *flags], capsys)
     assert words in line
+
+
+@pytest.mark.parametrize("flags", [["--duration", "2"], ["--dt", "0.002"], ["--method", "rk4"],
+                                   ["--force"]])
+def test_a_demo_fall_option_without_demo_fall_is_one_line(capsys, flags):
+    """twin machine --duration 2 printed the facts, the option ignored."""
+    assert main(["machine", *flags]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err == (f"twin machine: {flags[0]}: is an option of the demo fall "
+                            "(expected --demo-fall OUT.json as well)\n")

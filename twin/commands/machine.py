@@ -25,6 +25,9 @@ from twin.outputs import check_output, written_atomically
 MIN_DT_S = 1e-5
 #: most steps of a demo fall: about two minutes of computing (60 us a step), 20 s at MIN_DT_S
 MAX_STEPS = 2_000_000
+#: the demo fall's options when not given (None in the parser: given without --demo-fall,
+#: they are refused, not ignored)
+FALL_DEFAULTS = {"duration": 20.0, "dt": 1e-3, "method": "midpoint"}
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -34,13 +37,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--demo-fall", type=Path, metavar="OUT.json",
                         help="run the passive fall and write it to OUT.json")
-    parser.add_argument("--duration", type=float, default=20.0, metavar="S",
-                        help="demo fall: simulated time (s, default 20)")
-    parser.add_argument("--dt", type=float, default=1e-3, metavar="S",
-                        help="demo fall: time step (s, default 0.001)")
-    parser.add_argument("--method", default="midpoint",
+    parser.add_argument("--duration", type=float, default=None, metavar="S",
+                        help="demo fall: simulated time (s, default "
+                             f"{FALL_DEFAULTS['duration']:g})")
+    parser.add_argument("--dt", type=float, default=None, metavar="S",
+                        help=f"demo fall: time step (s, default {FALL_DEFAULTS['dt']:g})")
+    parser.add_argument("--method", default=None,
                         choices=("midpoint", "rk4", "semi_implicit"),
-                        help="demo fall: integrator (default midpoint)")
+                        help=f"demo fall: integrator (default {FALL_DEFAULTS['method']})")
     parser.add_argument("--force", action="store_true",
                         help="demo fall: overwrite an existing OUT.json")
 
@@ -68,6 +72,7 @@ def _print_facts(facts: dict) -> None:
 def execute(args: argparse.Namespace) -> int:
     from twin.mechanics.machine import IntegratorSettings, Machine
 
+    _fall_options(args)
     if args.demo_fall is not None:  # the cheap checks before the machine is built
         _check_fall_times(args.duration, args.dt)
         _check_fall_output(args)
@@ -83,6 +88,19 @@ def execute(args: argparse.Namespace) -> int:
     else:
         _print_facts(facts)
     return 0
+
+
+def _fall_options(args: argparse.Namespace) -> None:
+    """The demo fall's options, defaults filled in; any of them without ``--demo-fall`` is
+    refused (``twin machine --duration 2`` printed the facts as if it had not been given)."""
+    given = [f"--{name}" for name in (*FALL_DEFAULTS, "force") if getattr(args, name)
+             not in (None, False)]
+    if given and args.demo_fall is None:
+        raise TwinInputError("is an option of the demo fall", field=given[0],
+                             expected="--demo-fall OUT.json as well")
+    for name, default in FALL_DEFAULTS.items():
+        if getattr(args, name) is None:
+            setattr(args, name, default)
 
 
 def _check_fall_times(duration: float, dt: float) -> None:
