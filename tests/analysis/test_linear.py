@@ -234,6 +234,21 @@ def test_twin_modes_freqs_without_a_response_is_one_line(capsys):
                                        "well)\n")
 
 
+def test_twin_modes_a_run_that_diverges_names_the_scenario(capsys, monkeypatch):
+    """twin run names the scenario of a diverged run; twin modes did not."""
+    import twin.cosim
+    from twin.errors import SimulationDiverged
+
+    def diverged(*a, **k):
+        raise SimulationDiverged("hydraulic state not finite at t = 0.000 s")
+
+    monkeypatch.setattr(twin.cosim, "simulate", diverged)
+    assert main(["modes", "--at-s", "0.5"]) == 3
+    table = bundled_path("scenarios", "table-7-10-duty-cycle.toml")
+    assert capsys.readouterr().err == (f"twin modes: simulation diverged: {table}: hydraulic "
+                                       "state not finite at t = 0.000 s\n")
+
+
 def test_twin_modes_checks_names_before_the_run(capsys, monkeypatch):
     import twin.cosim
 

@@ -14,7 +14,7 @@ import math
 from pathlib import Path
 
 from twin.commands import jsonout
-from twin.errors import TwinInputError
+from twin.errors import SimulationDiverged, TwinInputError
 from twin.resources import bundled_path
 
 DEFAULT_SCENARIO = "table-7-10-duty-cycle.toml"
@@ -70,6 +70,8 @@ def execute(args: argparse.Namespace) -> int:
         state, summary = simulate(model, duration=args.at_s)
     except KeyboardInterrupt:
         return 130
+    except SimulationDiverged as exc:  # named by its scenario, as twin run names it
+        raise SimulationDiverged(f"{path}: {exc}") from None
     if summary.status != "complete":
         return 130
     lin = linearise(model, state).holding(args.hold)
