@@ -79,6 +79,8 @@ def test_a_table_is_replaced_by_an_inline_table_and_checked_like_the_file():
     ({"fc": {"preload_shift": "nan mm"}}, "fc.preload_shift", "not finite"),
     ({"fc": {"mass": "-3 g"}}, "fc.mass", "value -3 g is not positive"),
     ({"fc": 3}, "fc", "unknown parameter 'fc'"),
+    ({"fc": {"mass": {"value": 20, "unit": "g", "sorce": "typo"}}}, "fc.mass.sorce",
+     "unknown key 'sorce' in the entry"),
 ])
 def test_a_bad_pump_override_is_one_line_naming_the_field(entries, field, says):
     with pytest.raises(TwinInputError) as err:
@@ -253,6 +255,26 @@ def test_an_override_written_as_a_table_can_be_set_by_value(tmp_path, capsys):
 
     sc, _ = scenario_with(scenario, ["circuit.pump_overrides.pc.setting=220 bar"])
     assert parameter_overrides(sc).pump["pc.setting"][0] == pytest.approx(220e5)
+
+
+def test_an_override_given_twice_by_a_quoted_dotted_key_is_refused():
+    """{"fc.preload_shift": ..., "fc": {"preload_shift": ...}} (a quoted key and the same
+    key nested): the first value was silently lost."""
+    with pytest.raises(TwinInputError) as err:
+        _pump({"fc.preload_shift": "-0.2 mm", "fc": {"preload_shift": "-0.3 mm"}})
+    assert (err.value.file, err.value.field) == ("s.toml",
+                                                 "circuit.pump_overrides.fc.preload_shift")
+    assert err.value.problem.startswith("given twice")
+
+
+def test_a_set_replaces_an_override_written_as_a_quoted_dotted_key(tmp_path):
+    scenario = tmp_path / "q.toml"
+    scenario.write_text(TABLE.read_text() + '\n[circuit.pump_overrides]\n'
+                                            '"fc.preload_shift" = "-0.2 mm"\n')
+    from twin.sweep import scenario_with  # noqa: PLC0415
+
+    sc, _ = scenario_with(scenario, ["circuit.pump_overrides.fc.preload_shift=-0.1 mm"])
+    assert parameter_overrides(sc).pump["fc.preload_shift"][0] == pytest.approx(-0.1e-3)
 
 
 def test_a_machine_override_given_by_set_names_the_set(capsys, tmp_path):

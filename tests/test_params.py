@@ -71,6 +71,10 @@ def test_good_file_in_si(tmp_path):
          "True is not a number"),
         ('y = [0, 1, 3]', 'y = [0, "1", 3]', "area.y", "not a number"),
         ('y = [0, 1, 3]', 'y = [0, false, 3]', "area.y", "not a number"),
+        # a key the entry does not have was ignored without a word
+        ('unit = "cm3", ', 'unit = "cm3", min = 1, ', "chamber.volume.min",
+         "unknown key 'min' in the entry"),
+        ('y_unit = "mm2"', 'y_unit = "mm2"\nsorce = "typo"', "area.sorce", "unknown key"),
     ],
 )
 def test_bad_files_are_refused_with_file_field_and_expectation(tmp_path, old, new, field,
@@ -82,6 +86,15 @@ def test_bad_files_are_refused_with_file_field_and_expectation(tmp_path, old, ne
     assert str(path) in line and field in line and words in line
     assert "\n" not in line
     assert err.value.expected
+
+
+def test_a_parameter_given_twice_by_a_quoted_dotted_key_is_refused(tmp_path):
+    """TOML holds "spool.mass" and [spool] mass as two keys: one of them was silently lost."""
+    path = write(tmp_path, '"spool.mass" = { value = 5, unit = "g", source = "x" }\n' + GOOD)
+    with pytest.raises(TwinInputError) as err:
+        load_params(path, SCHEMA)
+    assert (err.value.file, err.value.field) == (str(path), "spool.mass")
+    assert err.value.problem.startswith("given twice")
 
 
 def test_missing_file_and_bad_toml(tmp_path):

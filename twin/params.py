@@ -105,14 +105,23 @@ def _is_param(node: Mapping[str, Any]) -> bool:
     return "value" in node or "x" in node or "values" in node or "text" in node
 
 
-def _flatten(doc: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+def _flatten(doc: Mapping[str, Any], prefix: str = "", *, file: str | None = None,
+             field: str = "") -> dict[str, Any]:
+    """Parameters by dotted name. A quoted key holding a dot (``"fc.mass" = ...``) and the
+    same name by nesting (``fc.mass = ...`` or ``[fc]``) are two TOML keys but one parameter:
+    refused (``field``: what names the document in the message), not one silently lost."""
     out: dict[str, Any] = {}
     for key, node in doc.items():
         name = f"{prefix}{key}"
         if isinstance(node, Mapping) and not _is_param(node):
-            out.update(_flatten(node, name + "."))
+            inner = _flatten(node, name + ".", file=file, field=field)
         else:
-            out[name] = node
+            inner = {name: node}
+        for twice in inner.keys() & out.keys():
+            raise TwinInputError("given twice (a quoted dotted key and the same key nested)",
+                                 file=file, field=f"{field}.{twice}" if field else twice,
+                                 expected="each parameter once")
+        out.update(inner)
     return out
 
 
@@ -184,12 +193,14 @@ def _parse_one(name: str, node: Any, spec: Spec, file: str) -> tuple[Any, str]:
                              expected="where the value comes from (thesis table, data sheet, "
                                       "or 'assumed: <reason>')")
     if spec.kind == "text":
+        _refuse_other_keys(node, ("text", "value", "source"), name, file)
         return str(node.get("text", node.get("value", ""))), source
     if spec.kind == "table":
         for k in ("x", "y"):
             if k not in node:
                 raise TwinInputError(f"table without {k}", file=file, field=name,
                                      expected="x, x_unit, y, y_unit")
+        _refuse_other_keys(node, ("x", "x_unit", "y", "y_unit", "source"), name, file)
         xu = _unit(node, "x_unit", spec.x_dim or "1", name, file)
         yu = _unit(node, "y_unit", spec.dim, name, file)
         x = units.to_si(_number_array(node["x"], f"{name}.x", file), xu)
@@ -215,6 +226,7 @@ def _parse_one(name: str, node: Any, spec: Spec, file: str) -> tuple[Any, str]:
     if key not in node:
         raise TwinInputError(f"missing {key}", file=file, field=name,
                              expected=f"{key} = ... with unit")
+    _refuse_other_keys(node, (key, "unit", "source"), name, file)
     unit = _unit(node, "unit", spec.dim, name, file)
     arr = units.to_si(_number_array(node[key], name, file), unit)
     if spec.kind == "scalar" and arr.ndim != 0:
@@ -224,11 +236,21 @@ def _parse_one(name: str, node: Any, spec: Spec, file: str) -> tuple[Any, str]:
     return (float(arr) if arr.ndim == 0 else arr), source
 
 
+def _refuse_other_keys(node: Mapping[str, Any], allowed: tuple[str, ...], name: str,
+                       file: str) -> None:
+    """A key an entry does not have is a typo or a misplaced setting (``{ value = 1,
+    unit = "mm", min = 0 }``): it was ignored without a word."""
+    other = [k for k in node if k not in allowed]
+    if other:
+        raise TwinInputError(f"unknown key {other[0]!r} in the entry", file=file,
+                             field=f"{name}.{other[0]}", expected=", ".join(allowed))
+
+
 def parse_params(doc: Mapping[str, Any], schema: Mapping[str, Spec], *, file: str,
                  name: str = "", text: str = "") -> ParamSet:
     """Check a parsed TOML document against ``schema``; values to SI."""
     meta = dict(doc.get("meta", {})) if isinstance(doc.get("meta", {}), Mapping) else {}
-    flat = _flatten({k: v for k, v in doc.items() if k != "meta"})
+    flat = _flatten({k: v for k, v in doc.items() if k != "meta"}, file=file)
     unknown = sorted(set(flat) - set(schema))
     if unknown:
         close = ", ".join(sorted(schema)[:6])
@@ -292,7 +314,7 @@ def parse_overrides(entries: Mapping[str, Any], schema: Mapping[str, Spec], *,
     Errors are one :class:`TwinInputError` naming ``file`` and ``field.<key>`` (``file``
     None and ``field`` "": values from a command line, named by their key alone)."""
     out: dict[str, tuple[Any, str]] = {}
-    for key, node in _flatten(entries).items():
+    for key, node in _flatten(entries, file=file, field=field).items():
         name = f"{field}.{key}" if field else key
         spec = schema.get(key)
         if spec is None:

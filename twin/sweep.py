@@ -46,9 +46,11 @@ MAX_CASES = 10_000
 COMPLETE, DIVERGED, ERROR, INTERRUPTED = "complete", "diverged", "error", "interrupted"
 
 _SEGMENT = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\[([1-9][0-9]*)\])?$")
-_BARE_WORD = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*$")
-#: a number with its unit, as a parameter override takes it (``fc.preload_shift=-0.2 mm``)
-_QUANTITY = re.compile(r"^[-+]?[0-9.]+(?:[eE][-+]?[0-9]+)?\s+[A-Za-z%(][^\s,]*$")
+#: a bare word (a string without quotes): letters of any script (``Grüße``), digits, _ and -
+_BARE_WORD = re.compile(r"^[^\W\d][\w\-]*$")
+#: a number with its unit, as a parameter override takes it (``fc.preload_shift=-0.2 mm``);
+#: any unit text (``17 °``, ``40 °C``, ``2 1/s``): the override names a unit it does not know
+_QUANTITY = re.compile(r"^[-+]?[0-9.]+(?:[eE][-+]?[0-9]+)?\s+[^\s,\"'\[\]{}=#][^\s,]*$")
 
 
 @dataclass(frozen=True)
@@ -192,6 +194,15 @@ def _one_parameter(node: Any) -> bool:
     return isinstance(node, dict) and "value" in node and "unit" in node
 
 
+def _quoted_key(node: dict, rest: Sequence[tuple[str, int | None]]) -> str | None:
+    """The key of ``node`` that is the rest of a field path written as one quoted TOML key
+    (``"fc.preload_shift"``, an override's dotted name), if ``node`` has one."""
+    if len(rest) < 2 or any(index is not None for _, index in rest):
+        return None
+    dotted = ".".join(name for name, _ in rest)
+    return dotted if dotted in node else None
+
+
 def _set(doc: dict, key: str, value: Any, where: str) -> None:
     node: Any = doc
     path = field_path(key, f"{where} {key}")
@@ -200,6 +211,10 @@ def _set(doc: dict, key: str, value: Any, where: str) -> None:
         if not isinstance(node, dict):
             raise TwinInputError("a part of the path is not a table", field=key,
                                  expected="a path through tables to one value")
+        quoted = _quoted_key(node, path[depth:])
+        if quoted is not None:  # the file wrote the rest as one key: "fc.preload_shift" = ...
+            node[quoted] = value
+            return
         if index is None and last:
             if isinstance(node.get(name), dict | list) and not _one_parameter(node[name]):
                 raise TwinInputError("is a table or a list, not a single value", field=key,
