@@ -961,13 +961,16 @@ def simulate(model: TwinModel, *, on_sample: Callable[[TwinState], None] | None 
     if on_sample:
         on_sample(s)
     try:
-        for k in range(1, n_steps + 1):
-            s = step(model, s)
-            stats.update(model, s)
-            if on_sample and k % every == 0:
-                on_sample(s)
-            if progress and k % 100 == 0:
-                progress(s.t)
+        # a state running away overflows numpy on its way to the divergence check, which
+        # says so in one line: numpy's RuntimeWarning would print from the core
+        with np.errstate(over="ignore", invalid="ignore"):
+            for k in range(1, n_steps + 1):
+                s = step(model, s)
+                stats.update(model, s)
+                if on_sample and k % every == 0:
+                    on_sample(s)
+                if progress and k % 100 == 0:
+                    progress(s.t)
     except SimulationDiverged:
         stats.finish(model, s, time.perf_counter() - wall0, "diverged")
         raise

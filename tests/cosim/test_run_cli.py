@@ -2,6 +2,7 @@
 
 import json
 import math
+import warnings
 from pathlib import Path
 
 import pytest
@@ -83,6 +84,18 @@ def test_a_diverging_run_stops_with_a_message_and_keeps_its_log(tmp_path, capsys
     t, p, _ = log.channel("/pump", "p_s_pa")
     assert len(t) > 100 and t[-1] < 13.0
     assert not list(tmp_path.glob("*.part"))
+
+
+def test_a_state_running_away_is_one_line_without_numpy_warnings(capsys):
+    """A spring preload far out of range drives the state to overflow at once: numpy's
+    overflow RuntimeWarning printed two lines from the core before the one-line message."""
+    argv = ["run", str(DIG), "--no-log", "--set", "run.duration_s=0.05", "--set",
+            "circuit.pump_overrides.fc.preload_shift=1e30 mm"]
+    with warnings.catch_warnings():  # a warning would have been printed: make it fail
+        warnings.simplefilter("error", RuntimeWarning)
+        assert main(argv) == 3
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "diverged" in err and "Warning" not in err
 
 
 def _stop_at_step(monkeypatch, n: int, error: BaseException) -> None:
