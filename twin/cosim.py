@@ -234,6 +234,15 @@ class TwinModel:
         i = self.swing_iv
         return np.append(kin.lengths, q[i]), np.append(kin.speeds, v[i])
 
+    def set_mechanics_inputs(self, u: np.ndarray, v: np.ndarray, kin: Any) -> None:
+        """Write into the circuit inputs ``u`` what the mechanics gives the circuit: each
+        cylinder's length (m) and speed (m/s), and with the swing drive the swing rate
+        (rad/s) from the joint rates ``v``."""
+        u[self.u_len] = kin.lengths
+        u[self.u_speed_cyl] = kin.speeds
+        if self.swing_drive:
+            u[self.u_swing_speed] = v[self.swing_iv]
+
     def swing_torque(self, y: np.ndarray) -> float:
         """Torque of the swing drive on the swing joint (N m; 0 without the drive)."""
         return float(y[self.i_swing_torque]) if self.swing_drive else 0.0
@@ -777,8 +786,7 @@ def initial_state(model: TwinModel) -> TwinState:
     mech = m.project(model.q0)
     kin = m.cylinder_kinematics(mech.q, mech.v)
     u = c.u()
-    u[model.u_len] = kin.lengths
-    u[model.u_speed_cyl] = kin.speeds
+    model.set_mechanics_inputs(u, mech.v, kin)
     u[model.u_shaft] = model.engine_speed
     x = _settle(model, _hydraulic_rest_state(model, mech), u)
     contact = None
@@ -856,11 +864,8 @@ def step(model: TwinModel, s: TwinState) -> TwinState:
         raise SimulationDiverged(f"operator command not finite at t = {s.t:.3f} s")
     u = s.u
     u[model.u_pilot] = pilot_pressures(strokes, model.valve)
-    u[model.u_len] = kin.lengths
-    u[model.u_speed_cyl] = kin.speeds
+    model.set_mechanics_inputs(u, s.mech.v, kin)
     u[model.u_shaft] = s.omega.omega_rad_s
-    if model.swing_drive:
-        u[model.u_swing_speed] = s.mech.v[model.swing_iv]
     y0 = s.y
     x = model.integrator.step(s.x, u)
     y = model.outputs(x, u)
@@ -1130,9 +1135,7 @@ def _inputs_at(model: TwinModel, t: float, q: np.ndarray, v: np.ndarray, u: np.n
     positions, speeds = model.actuator_state(q, v, kin)
     u[model.u_pilot] = pilot_pressures(model.operator.command(t, positions, speeds),
                                        model.valve)
-    u[model.u_len], u[model.u_speed_cyl] = kin.lengths, kin.speeds
-    if model.swing_drive:
-        u[model.u_swing_speed] = v[model.swing_iv]
+    model.set_mechanics_inputs(u, v, kin)
 
 
 def _u_at(model: TwinModel, t: float, z: np.ndarray, nq: int, u: np.ndarray) -> np.ndarray:

@@ -275,9 +275,7 @@ class CoupledRates:
         """Circuit inputs: the frozen ones with the cylinder lengths and speeds at (q, v)."""
         kin = self.model.machine.cylinder_kinematics(q, v)
         u = self.u0.copy()
-        u[self.model.u_len], u[self.model.u_speed_cyl] = kin.lengths, kin.speeds
-        if self.model.swing_drive:
-            u[self.model.u_swing_speed] = v[self.model.swing_iv]
+        self.model.set_mechanics_inputs(u, v, kin)
         return u
 
     def forces(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
