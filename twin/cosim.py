@@ -56,7 +56,7 @@ from twin.hydraulics.circuit import (
     maybe_compile,
 )
 from twin.hydraulics.cylinder import geometry_from_machine, machine_cylinder
-from twin.hydraulics.motor import load_swing_drive_params, swing_drive_from
+from twin.hydraulics.motor import SwingDrive, load_swing_drive_params, swing_drive_from
 from twin.mechanics.machine import Machine, MechState, default_machine_toml
 from twin.mechanics.machine_data import machine_data_schema
 from twin.motion.operator import FlowGain, TrackingOperator, ValveTableOperator
@@ -343,9 +343,20 @@ def machine_overrides(sc: Scenario, scenario_file: str | None, data_file: Path |
 
 
 def _circuit_files(sc: Scenario, base: Path) -> dict[str, Path | None]:
-    return {"circuit.pump": named_file(sc.circuit.pump, base),
-            "circuit.valve": named_file(sc.circuit.valve, base),
-            "circuit.swing_drive": named_file(sc.circuit.swing_drive, base)}
+    files = {"circuit.pump": named_file(sc.circuit.pump, base),
+             "circuit.valve": named_file(sc.circuit.valve, base)}
+    if drives_swing(sc):
+        files["circuit.swing_drive"] = named_file(sc.circuit.swing_drive, base)
+    return files
+
+
+def _swing_drives(sc: Scenario | None, base: Path | None) -> dict[str, SwingDrive]:
+    """The scenario's swing drive by motor name, when its operator moves the swing (its
+    ``[circuit] swing_drive`` file, else the bundled one); empty otherwise."""
+    if sc is None or not drives_swing(sc):
+        return {}
+    file = named_file(sc.circuit.swing_drive, base or Path.cwd())
+    return {SWING: swing_drive_from(load_swing_drive_params(file), SWING)}
 
 
 def circuit_key(sc: Scenario, scenario_file: str | None = None,
@@ -364,13 +375,13 @@ def _scenario_circuit(machine: Machine, sc: Scenario, scenario_file: str | None,
 
 
 def _circuit_parameters(sc: Scenario, scenario_file: str | None, base: Path) -> None:
-    """Read the pump and valve files as :func:`machine_circuit` does (errors only)."""
+    """Read the pump and valve files, and the swing drive's, as :func:`machine_circuit`
+    does (errors only)."""
     files = _circuit_files(sc, base)
     overrides = parameter_overrides(sc, scenario_file)
     with _named_by(scenario_file, files):
         pump_and_valve(sc, base, overrides=overrides)
-        if drives_swing(sc):
-            load_swing_drive_params(files["circuit.swing_drive"])
+        _swing_drives(sc, base)
 
 
 def _scenario_engine(sc: Scenario, scenario_file: str | None,
@@ -415,15 +426,11 @@ def machine_circuit(machine: Machine, sc: Scenario | None = None,
     for name in machine.cylinder_names:
         geom = geometry_from_machine(machine.cylinder_params[name])
         cyls[name] = machine_cylinder(name, geom)
-    swing = drives_swing(sc)
+    motors = _swing_drives(sc, base)
     spec = dataclasses.replace(
-        machine_circuit_spec(machine.cylinder_names, swing=swing),
+        machine_circuit_spec(machine.cylinder_names, swing=bool(motors)),
         # see MACHINE_LS_BLEED; a scenario may choose another drain ([circuit] ls_bleed_mm)
         ls_bleed_diameter=MACHINE_LS_BLEED if sc is None else sc.circuit.ls_bleed_mm * 1e-3)
-    motors = {}
-    if swing:
-        file = named_file(sc.circuit.swing_drive, base or Path.cwd()) if sc else None
-        motors[SWING] = swing_drive_from(load_swing_drive_params(file), SWING)
     pump, valve = pump_and_valve(sc, base, overrides=overrides)
     return Circuit(spec, cylinders=cyls, valve=valve, supply=PumpSupply(pump),
                    compile=compile, motors=motors)
@@ -438,11 +445,10 @@ def initial_pose(machine: Machine, sc: Scenario, file: str | None,
     against time), else every cylinder at mid-stroke.
     """
     ini = sc.initial
-    if isinstance(plan, SwingPlan) and "swing_deg" not in ini.model_fields_set:
-        # the swing starts where its plan does, unless [initial] says otherwise
-        ini = ini.model_copy(update={"swing_deg": plan.swing_at(0.0)[0] / DEG})
-        plan = plan.cylinders
-    elif isinstance(plan, SwingPlan):
+    if isinstance(plan, SwingPlan):
+        if "swing_deg" not in ini.model_fields_set:
+            # the swing starts where its plan does, unless [initial] says otherwise
+            ini = ini.model_copy(update={"swing_deg": plan.swing_at(0.0)[0] / DEG})
         plan = plan.cylinders
     if ini.boom_mm is not None:
         lengths = np.array([ini.boom_mm, ini.arm_mm, ini.bucket_mm]) * 1e-3
@@ -591,15 +597,14 @@ class SwingPlan:
                  swing: QuinticTrajectory) -> None:
         self.cylinders = cylinders
         self.swing = swing
+        self._swing = _clamped_plan(swing)
         self._lists = getattr(cylinders, "lists", None)
         self._speeds = getattr(cylinders, "speeds", None)
 
     def swing_at(self, t: float) -> tuple[float, float]:
         """Planned swing angle (rad) and rate (rad/s), held at the ends outside the span."""
-        sw = self.swing
-        pos, vel, _ = sw.evaluate(min(max(t, sw.t_start), sw.t_end))
-        rate = float(vel[0]) if sw.t_start <= t <= sw.t_end else 0.0
-        return float(pos[0]), rate
+        pos, vel = self._swing(t)
+        return float(pos[0]), float(vel[0])
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         pos, vel = self.cylinders(t)

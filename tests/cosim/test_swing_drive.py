@@ -175,3 +175,14 @@ def test_dig_swing_dump_tracks_the_swing_and_closes_the_energy():
     assert f["bucket_fill_kg"] > 400
     assert abs(f["energy_balance_rel_error"]) < 0.02
     assert f["loop_residual_max_m"] < 1e-6
+
+
+def test_a_missing_swing_drive_file_names_the_scenario_field(tmp_path, capsys):
+    text = SWING_DUMP.read_text().replace(
+        "[engine]", '[circuit]\nswing_drive = "nothere.toml"\n\n[engine]', 1)
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(text)
+    assert main(["run", str(scenario), "-o", str(tmp_path / "x.mcap")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (f"twin run: {scenario}: circuit.swing_drive: {tmp_path / 'nothere.toml'}: "
+                   "file not found")
