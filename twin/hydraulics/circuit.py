@@ -29,8 +29,8 @@ and the bridge (plus spool and compensator positions, see :mod:`twin.hydraulics.
 per cylinder its two chambers, per motor its two port volumes. A cylinder either takes
 ``<cyl>.length`` and ``<cyl>.speed`` as inputs (the co-simulation port of DESIGN §2) or,
 with ``load_mass``, carries its rod as a mass with an external force input ``<cyl>.f_ext``
-(bench rigs). A motor takes the joint rate
-``<motor>.speed`` (rad/s) and gives ``<motor>.torque`` (N m).
+(bench rigs). A motor takes the joint rate ``<motor>.speed`` (rad/s) and gives
+``<motor>.torque`` (N m).
 
 Outputs are named: cylinder forces, pump and valve internals, and every power flow so that
 an energy balance can be made: ``power.input`` (shaft or source power) = sum of ``loss.*``
@@ -200,7 +200,7 @@ def circuit_spec_from_dict(doc: Mapping[str, Any], file: str = "<circuit>") -> C
         cyls.append(CylinderSpec(str(cy["name"]), None if mass is None else float(mass)))
     motors = []
     for i, mo in enumerate(c.get("motor", [])):
-        if "name" not in mo or set(mo) != {"name"}:
+        if set(mo) != {"name"}:
             raise TwinInputError("a motor takes only its name", file=file,
                                  field=f"circuit.motor[{i}]", expected='name = "..."')
         motors.append(MotorSpec(str(mo["name"])))
