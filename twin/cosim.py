@@ -713,14 +713,10 @@ def tip_to_cylinders(machine: Machine, x: float, z: float, bucket_angle: float,
 
 
 def make_soil(sc: Scenario, file: str | None) -> tuple[Any, Any, Any]:
-    if sc.soil.type == "none":
+    from twin.soil import Terrain, load_contact_setup, soil_type
+    soil = soil_type(sc.soil.type, file=file, field="soil.type")
+    if soil is None:
         return None, None, None
-    from twin.soil import Terrain, load_contact_setup, load_soils
-    soils = load_soils()
-    if sc.soil.type not in soils:
-        raise TwinInputError(f"unknown soil type {sc.soil.type!r}", file=file,
-                             field="soil.type", expected=f"one of {', '.join(sorted(soils))}, "
-                                                         "or none")
     t = sc.terrain
     field_name = "terrain.x_m" if t.x_m is not None else "terrain.ground_z_m"
     try:
@@ -735,7 +731,7 @@ def make_soil(sc: Scenario, file: str | None) -> tuple[Any, Any, Any]:
     # the scenario's bucket width and surface surcharge (the rest of the bucket: data file)
     bucket = dataclasses.replace(bucket, width=sc.soil.bucket_width_m)
     params = dataclasses.replace(params, surface_surcharge=sc.soil.surcharge_kpa * 1e3)
-    return soils[sc.soil.type], terrain, (bucket, params)
+    return soil, terrain, (bucket, params)
 
 
 # ============================================================================================

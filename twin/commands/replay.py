@@ -117,9 +117,6 @@ def execute(args: argparse.Namespace) -> int:
 def _check_soil(soil: str) -> None:
     """``--soil`` before the log is read and the machine built; the model's own check named
     the scenario field ``soil.type``, which the user did not write."""
-    from twin.soil import load_soils  # noqa: PLC0415
+    from twin.soil import soil_type  # noqa: PLC0415
 
-    known = load_soils()
-    if soil != "none" and soil not in known:
-        raise TwinInputError(f"unknown soil type {soil!r}", field="--soil",
-                             expected=f"one of {', '.join(sorted(known))}, or none")
+    soil_type(soil, file=None, field="--soil")

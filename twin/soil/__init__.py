@@ -11,7 +11,7 @@ from twin.soil.contact import (
     tip_geometry,
 )
 from twin.soil.fill import BucketFill, BucketGeometry, lip_frame
-from twin.soil.properties import GRAVITY, SoilProperties, load_soil, load_soils
+from twin.soil.properties import GRAVITY, SoilProperties, load_soil, load_soils, soil_type
 from twin.soil.reece import (
     NFactors,
     WedgeForce,
@@ -30,5 +30,5 @@ __all__ = [
     "SoilProperties", "Terrain", "TipForce", "TipGeometry", "WedgeForce", "WedgeSolver",
     "bearing_factors", "depth_ramp", "failure_angle", "lip_frame", "load_contact_setup",
     "load_soil", "load_soils", "n_factors", "penetration_force", "rankine_failure_angle",
-    "tip_force", "tip_geometry", "wedge_force",
+    "soil_type", "tip_force", "tip_geometry", "wedge_force",
 ]

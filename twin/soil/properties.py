@@ -84,6 +84,19 @@ def load_soils(path: str | Path | None = None) -> dict[str, SoilProperties]:
     return soils_from_params(load_params(path, schema, name="soils"), names)
 
 
+def soil_type(name: str, *, file: str | None, field: str) -> SoilProperties | None:
+    """The bundled soil a scenario or an option names (None for ``"none"``, no soil); an
+    unknown one is refused naming ``file`` and ``field`` (the scenario's ``soil.type``,
+    ``twin replay --soil``)."""
+    if name == "none":
+        return None
+    soils = load_soils()
+    if name not in soils:
+        raise TwinInputError(f"unknown soil type {name!r}", file=file, field=field,
+                             expected=f"one of {', '.join(sorted(soils))}, or none")
+    return soils[name]
+
+
 def load_soil(name: str, path: str | Path | None = None) -> SoilProperties:
     """One soil by name: ``loose_sand``, ``dense_sand``, ``gravel``, ``loam``, ``clay``, ..."""
     soils = load_soils(path)
