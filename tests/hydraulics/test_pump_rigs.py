@@ -154,7 +154,8 @@ def test_cvodes_and_radau_agree():
     """The same rig equations integrated by CVODES (default) and scipy Radau."""
     from twin.bench import pump_rigs
     from twin.bench.integrate import integrate
-    params = pump_rigs._pump_params(None).replace(fc__preload_shift=0.0)
+    from twin.bench.parameters import rig_pump
+    params = rig_pump(None).replace(fc__preload_shift=0.0)
     fc, oil = params.fc, pump_rigs._oil()
     q_in = 10 * 1e-3 / 60
     model = pump_rigs._fc_manifold_model(fc, oil, q_in, pump_rigs.BENCH, 4.3e-3)
