@@ -67,10 +67,11 @@ from twin.scenario import (
     FUNCTIONS,
     ParameterOverrides,
     Scenario,
-    drives_swing,
+    has_swing_drive,
     named_file,
     parameter_overrides,
     pump_and_valve,
+    swing_drive_file,
 )
 
 DEG = math.pi / 180.0
@@ -308,16 +309,18 @@ def _machine_key(sc: Scenario, base: Path) -> tuple:
 
 
 def _plan_key(sc: Scenario, base: Path) -> tuple:
-    return ("plan", _machine_key(sc, base), sc.operator.model_dump_json())
+    # the swing's part of a plan: its via angles, or the initial angle a drive holds
+    swing = (has_swing_drive(sc), sc.initial.swing_deg)
+    return ("plan", _machine_key(sc, base), sc.operator.model_dump_json(), swing)
 
 
 def _circuit_key(sc: Scenario, base: Path) -> tuple:
     c = sc.circuit
     return (_file_key(named_file(c.pump, base)), _file_key(named_file(c.valve, base)),
-            _file_key(named_file(c.swing_drive, base)) if drives_swing(sc) else None,
+            _file_key(swing_drive_file(sc, base)) if has_swing_drive(sc) else None,
             c.pump_displacement_cm3_r, c.ls_bleed_mm,
-            json.dumps([c.pump_overrides, c.valve_overrides], sort_keys=True,
-                       default=repr))
+            json.dumps([c.pump_overrides, c.valve_overrides, c.swing_overrides],
+                       sort_keys=True, default=repr))
 
 
 def _scenario_machine(sc: Scenario, scenario_file: str | None, base: Path,
@@ -345,18 +348,21 @@ def machine_overrides(sc: Scenario, scenario_file: str | None, data_file: Path |
 def _circuit_files(sc: Scenario, base: Path) -> dict[str, Path | None]:
     files = {"circuit.pump": named_file(sc.circuit.pump, base),
              "circuit.valve": named_file(sc.circuit.valve, base)}
-    if drives_swing(sc):
-        files["circuit.swing_drive"] = named_file(sc.circuit.swing_drive, base)
+    if has_swing_drive(sc):
+        files["circuit.swing_drive"] = swing_drive_file(sc, base)
     return files
 
 
-def _swing_drives(sc: Scenario | None, base: Path | None) -> dict[str, SwingDrive]:
-    """The scenario's swing drive by motor name, when its operator moves the swing (its
-    ``[circuit] swing_drive`` file, else the bundled one); empty otherwise."""
-    if sc is None or not drives_swing(sc):
+def _swing_drives(sc: Scenario | None, base: Path | None,
+                  overrides: ParameterOverrides | None = None) -> dict[str, SwingDrive]:
+    """The scenario's swing drive by motor name when its circuit has one (its ``[circuit]
+    swing_drive`` file, else the bundled one, with its ``swing_overrides``: ``overrides``
+    if already parsed); empty otherwise."""
+    if sc is None or not has_swing_drive(sc):
         return {}
-    file = named_file(sc.circuit.swing_drive, base or Path.cwd())
-    return {SWING: swing_drive_from(load_swing_drive_params(file), SWING)}
+    values = (overrides or parameter_overrides(sc)).swing
+    params = load_swing_drive_params(swing_drive_file(sc, base or Path.cwd()), values)
+    return {SWING: swing_drive_from(params, SWING)}
 
 
 def circuit_key(sc: Scenario, scenario_file: str | None = None,
@@ -381,7 +387,7 @@ def _circuit_parameters(sc: Scenario, scenario_file: str | None, base: Path) -> 
     overrides = parameter_overrides(sc, scenario_file)
     with _named_by(scenario_file, files):
         pump_and_valve(sc, base, overrides=overrides)
-        _swing_drives(sc, base)
+        _swing_drives(sc, base, overrides)
 
 
 def _scenario_engine(sc: Scenario, scenario_file: str | None,
@@ -426,7 +432,7 @@ def machine_circuit(machine: Machine, sc: Scenario | None = None,
     for name in machine.cylinder_names:
         geom = geometry_from_machine(machine.cylinder_params[name])
         cyls[name] = machine_cylinder(name, geom)
-    motors = _swing_drives(sc, base)
+    motors = _swing_drives(sc, base, overrides)
     spec = dataclasses.replace(
         machine_circuit_spec(machine.cylinder_names, swing=bool(motors)),
         # see MACHINE_LS_BLEED; a scenario may choose another drain ([circuit] ls_bleed_mm)
@@ -554,10 +560,12 @@ def operator_plan(machine: Machine, sc: Scenario, file: str | None
     if op.kind == "valve-table":
         return None
     plan = _cylinder_plan(machine, op, file)
-    if drives_swing(sc):
-        return SwingPlan(plan, QuinticTrajectory([v.t_s for v in op.via],
-                                                 [v.swing_deg * DEG for v in op.via]))
-    return plan
+    if not has_swing_drive(sc):
+        return plan
+    # a drive the via points do not move holds the swing where it starts
+    angles = [sc.initial.swing_deg if v.swing_deg is None else v.swing_deg for v in op.via]
+    return SwingPlan(plan, QuinticTrajectory([v.t_s for v in op.via],
+                                             [a * DEG for a in angles]))
 
 
 def _cylinder_plan(machine: Machine, op: Any, file: str | None

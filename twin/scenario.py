@@ -15,6 +15,7 @@ model is built (:meth:`twin.cosim.TwinModel.from_scenario`).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -25,6 +26,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from twin.errors import TwinInputError
 from twin.hydraulics.circuit import MACHINE_LS_DRAIN
+from twin.hydraulics.motor import SWING_DRIVE_SCHEMA
 from twin.hydraulics.pump import PUMP_SCHEMA, PumpParams, load_pump
 from twin.hydraulics.valve import VALVE_SCHEMA, ValveParams, load_dpx100
 from twin.params import parse_overrides, read_toml
@@ -90,9 +92,13 @@ class CircuitSpec(_Strict):
     #: (twin.params.parse_overrides), so that a sweep can vary any parameter of the circuit.
     pump_overrides: dict[str, Any] = Field(default_factory=dict)
     valve_overrides: dict[str, Any] = Field(default_factory=dict)
-    #: the swing drive's parameters (twin/data/swing_drive.toml); the drive and its valve
-    #: section are in the circuit when the operator moves the swing (drives_swing)
-    swing_drive: _FileRef = "bundled"
+    #: the swing drive's parameter file ("bundled": twin/data/swing_drive.toml). The drive
+    #: and its valve section are in the circuit when the operator moves the swing, or when
+    #: this field or ``swing_overrides`` is given: a scenario that names a drive has it, and
+    #: with its section centred the blocked motor ports hold the swing (has_swing_drive)
+    swing_drive: _FileRef | None = None
+    #: values replacing those of the swing drive file, as ``pump_overrides``
+    swing_overrides: dict[str, Any] = Field(default_factory=dict)
 
 
 class EngineSpec(_Strict):
@@ -319,11 +325,13 @@ _VALVE_KEYS_SET_ELSEWHERE = {"ls_line.bleed_diameter": "circuit.ls_bleed_mm"}
 
 @dataclass(frozen=True)
 class ParameterOverrides:
-    """A scenario's ``[circuit] pump_overrides`` and ``valve_overrides`` in SI: key ->
-    (value, source), as :meth:`twin.params.ParamSet.with_values` takes them."""
+    """A scenario's ``[circuit] pump_overrides``, ``valve_overrides`` and
+    ``swing_overrides`` in SI: key -> (value, source), as
+    :meth:`twin.params.ParamSet.with_values` takes them."""
 
     pump: Mapping[str, tuple[Any, str]]
     valve: Mapping[str, tuple[Any, str]]
+    swing: Mapping[str, tuple[Any, str]] = dataclasses.field(default_factory=dict)
 
 
 def parameter_overrides(sc: Scenario | None, scenario_file: str | None = None
@@ -338,18 +346,28 @@ def parameter_overrides(sc: Scenario | None, scenario_file: str | None = None
         parse_overrides(c.pump_overrides, PUMP_SCHEMA, file=file,
                         field="circuit.pump_overrides", refused=_PUMP_KEYS_SET_ELSEWHERE),
         parse_overrides(c.valve_overrides, VALVE_SCHEMA, file=file,
-                        field="circuit.valve_overrides", refused=_VALVE_KEYS_SET_ELSEWHERE))
+                        field="circuit.valve_overrides", refused=_VALVE_KEYS_SET_ELSEWHERE),
+        parse_overrides(c.swing_overrides, SWING_DRIVE_SCHEMA, file=file,
+                        field="circuit.swing_overrides"))
 
 
-def drives_swing(sc: Scenario | None) -> bool:
-    """Whether the operator moves the swing (via points with ``swing_deg`` or a valve table
-    for it): the circuit then has the swing drive and its section."""
+def has_swing_drive(sc: Scenario | None) -> bool:
+    """Whether the scenario's circuit has the swing drive and its section: its operator
+    moves the swing (via points with ``swing_deg`` or a valve table for it), or its
+    ``[circuit]`` names a ``swing_drive`` file or gives ``swing_overrides``."""
     if sc is None:
         return False
+    if sc.circuit.swing_drive is not None or sc.circuit.swing_overrides:
+        return True
     op = sc.operator
     if op.kind == "valve-table":
         return any(v.function == "swing" for v in op.valve)
     return bool(op.via) and op.via[0].swing_deg is not None
+
+
+def swing_drive_file(sc: Scenario, base: Path) -> Path | None:
+    """The swing drive file of a scenario's circuit (None: the bundled one)."""
+    return named_file(sc.circuit.swing_drive or "bundled", base)
 
 
 def named_file(text: str, base: Path) -> Path | None:
@@ -392,7 +410,7 @@ def parameter_overrides_of(sc: Scenario | None) -> dict[str, Any]:
     if sc is None:
         return {}
     entries = {"pump": sc.circuit.pump_overrides, "valve": sc.circuit.valve_overrides,
-               "machine": sc.machine.overrides}
+               "swing": sc.circuit.swing_overrides, "machine": sc.machine.overrides}
     return {k: v for k, v in entries.items() if v}
 
 

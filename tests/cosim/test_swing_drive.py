@@ -5,6 +5,7 @@ take it in. The dig-swing-dump cycle's tracking is a slow test."""
 
 from __future__ import annotations
 
+import json
 import math
 import tomllib
 
@@ -18,7 +19,7 @@ from twin.cosim import TwinModel, operator_plan, simulate, simulate_monolithic
 from twin.errors import TwinInputError
 from twin.hydraulics.circuit import SWING
 from twin.resources import bundled_path
-from twin.scenario import drives_swing, load_scenario, parse_scenario
+from twin.scenario import has_swing_drive, load_scenario, parse_scenario
 
 SWING_DUMP = bundled_path("scenarios", "dig-swing-dump-clay-1500rpm.toml")
 DIG = bundled_path("scenarios", "dig-clay-1500rpm.toml")
@@ -35,6 +36,14 @@ def _swing_table(duration_s: float = 4.5) -> dict:
              "opening_pct": [0.0, 0.0, 100.0, 100.0, 0.0, 0.0]}]},
         "run": {"duration_s": duration_s},
     }
+
+
+def _dig_with_circuit(circuit: dict, **run):
+    """The clay dig (no swing in its via points) with ``[circuit]`` entries added."""
+    doc = tomllib.loads(DIG.read_text())
+    doc.setdefault("circuit", {}).update(circuit)
+    doc["run"] = {**doc.get("run", {}), **run}
+    return parse_scenario(doc, str(DIG))
 
 
 @pytest.fixture(scope="module")
@@ -54,10 +63,13 @@ def swing_run(swing_model):
     return state, summary, np.array(rows)
 
 
-def test_only_a_scenario_that_moves_the_swing_has_the_drive(swing_model):
-    assert drives_swing(parse_scenario(_swing_table(), "s.toml"))
-    assert not drives_swing(load_scenario(DIG))
-    assert drives_swing(load_scenario(SWING_DUMP))
+def test_a_scenario_that_moves_the_swing_or_names_the_drive_has_it(swing_model):
+    assert has_swing_drive(parse_scenario(_swing_table(), "s.toml"))
+    assert not has_swing_drive(load_scenario(DIG))
+    assert has_swing_drive(load_scenario(SWING_DUMP))
+    assert has_swing_drive(_dig_with_circuit({"swing_drive": "bundled"}))
+    assert has_swing_drive(_dig_with_circuit(
+        {"swing_overrides": {"relief.setting": "150 bar"}}))
     assert swing_model.swing_drive and swing_model.sections[-1] == SWING
     assert SWING in swing_model.circuit.motors
     plain = TwinModel.from_scenario(load_scenario(DIG), str(DIG), compile=False)
@@ -186,3 +198,63 @@ def test_a_missing_swing_drive_file_names_the_scenario_field(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err == (f"twin run: {scenario}: circuit.swing_drive: {tmp_path / 'nothere.toml'}: "
                    "file not found")
+
+
+def test_a_named_drive_that_the_operator_does_not_move_holds_the_swing():
+    # [circuit] swing_drive given, via points without swing_deg: the drive is in the
+    # circuit (it used to be left out without a word) and the operator holds the swing
+    # where it starts, against the cut's and the lift's reactions
+    sc = _dig_with_circuit({"swing_drive": "bundled"}, duration_s=1.5)
+    sc = sc.model_copy(update={"initial": sc.initial.model_copy(update={"swing_deg": 10.0})})
+    model = TwinModel.from_scenario(sc, str(DIG), compile=False)
+    assert model.swing_drive and model.sections[-1] == SWING
+    state, summary = simulate(model)
+    assert math.degrees(state.mech.q[model.swing_iv]) == pytest.approx(10.0, abs=0.05)
+    assert abs(summary.figures["energy_balance_rel_error"]) < 0.02
+
+
+def test_swing_overrides_change_the_drive_and_unknown_keys_are_named():
+    sc = _dig_with_circuit({"swing_overrides": {"motor.gear_ratio": "65"}})
+    drive = TwinModel.from_scenario(sc, str(DIG), compile=False).circuit.motors[SWING]
+    bundled = TwinModel.from_scenario(load_scenario(SWING_DUMP), str(SWING_DUMP),
+                                      compile=False).circuit.motors[SWING]
+    assert drive.displacement == pytest.approx(0.5 * bundled.displacement, rel=1e-12)
+    with pytest.raises(TwinInputError) as err:
+        _dig_with_circuit({"swing_overrides": {"motor.gear_ration": "65"}})
+    assert err.value.file == str(DIG)
+    assert err.value.field == "circuit.swing_overrides.motor.gear_ration"
+
+
+def test_swing_overrides_from_the_command_line(capsys):
+    args = ["run", str(SWING_DUMP), "--duration-s", "0.01", "--no-log", "--json", "--set"]
+    assert main([*args, "circuit.swing_overrides.relief.setting=150 bar"]) == 0
+    assert json.loads(capsys.readouterr().out)["cycle_time_s"] >= 0
+    assert main([*args, "circuit.swing_overrides.relief.setting=150 m"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "circuit.swing_overrides.relief.setting" in err and "\n" not in err
+
+
+def test_the_energy_topic_carries_the_swing_drives_work(swing_model, tmp_path):
+    # 1.2 s of the swing table: the drive starts the swing and runs it (no braking yet);
+    # what the drive and the cylinders deliver is the machine's mechanical energy gain
+    from twin.io.reader import RunLog
+    from twin.io.sim_log import RunRecorder
+
+    log = tmp_path / "swing.mcap"
+    rec = RunRecorder(log, swing_model)
+    m = swing_model.machine
+    start = []
+
+    def sample(s):
+        if not start:
+            start.append(m.energy(s.mech.q, s.mech.v).total)
+        rec(s)
+
+    state, _ = simulate(swing_model, on_sample=sample, duration=1.2)
+    rec.close()
+    energy = RunLog.open(log).channels("/energy")
+    e_swing = energy["e_swing_j"][-1] - energy["e_swing_j"][0]
+    e_cyl = energy["e_cylinders_j"][-1] - energy["e_cylinders_j"][0]
+    gain = m.energy(state.mech.q, state.mech.v).total - start[0]
+    assert e_swing > 1e3  # J: the swing is at ~0.9 rad/s
+    assert e_swing + e_cyl == pytest.approx(gain, rel=0.01)

@@ -167,12 +167,14 @@ def energy_png(ch: RunChannels, marks: PumpMarks, path: Any) -> None:
                                                     for g in groups}
 
     def split(ax: Any) -> None:
-        names = ["e_shaft_j", "e_cylinders_j", "e_soil_j", *[f"e_loss_{g}_j" for g in groups]]
-        labels = ["engine", "to cylinders", "on soil", *groups]
+        work = [("e_shaft_j", "engine", "black"), ("e_cylinders_j", "to cylinders", "tab:blue"),
+                ("e_swing_j", "to swing", "tab:cyan"), ("e_soil_j", "on soil", "tab:brown")]
+        work = [w for w in work if w[0] in energy]  # e_swing_j: runs with the swing drive
+        names = [w[0] for w in work] + [f"e_loss_{g}_j" for g in groups]
+        labels = [w[1] for w in work] + list(groups)
         final = [float(energy[n][-1] - energy[n][0]) / KJ if energy.time.size else np.nan
                  for n in names]
-        ax.barh(labels, final, color=["black", "tab:blue", "tab:brown"]
-                + ["tab:red"] * len(groups))
+        ax.barh(labels, final, color=[w[2] for w in work] + ["tab:red"] * len(groups))
         ax.invert_yaxis()
         ax.set_xlabel("energy over the log [kJ]")
 

@@ -25,6 +25,7 @@ values, each with its reason.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -73,10 +74,13 @@ class SwingDrive:
     relief_gain: float  # m^3/(s Pa) above the setting
 
 
-def load_swing_drive_params(path: str | Path | None = None) -> ParamSet:
-    """Read and check ``swing_drive.toml`` (or ``path``)."""
-    return load_params(path or data_path("swing_drive.toml"), SWING_DRIVE_SCHEMA,
-                       name="swing_drive")
+def load_swing_drive_params(path: str | Path | None = None,
+                            values: Mapping[str, tuple[Any, str]] | None = None) -> ParamSet:
+    """Read and check ``swing_drive.toml`` (or ``path``). ``values``: key -> (SI value,
+    source) replacing the file's (``params.parse_overrides``), as :func:`load_pump`."""
+    ps = load_params(path or data_path("swing_drive.toml"), SWING_DRIVE_SCHEMA,
+                     name="swing_drive")
+    return ps.with_values(values) if values else ps
 
 
 def swing_drive_from(ps: ParamSet | None = None, name: str = "swing") -> SwingDrive:

@@ -178,6 +178,10 @@ class RunRecorder:
         self.e_cylinders = 0.0
         self._t_prev: float | None = None
         self._p_work_prev = 0.0
+        # the swing drive's work on its joint, integrated as the cylinders' (-1: no drive)
+        self._out_swing = model.out_index[f"out.{SWING}.shaft"] if model.swing_drive else -1
+        self.e_swing = 0.0
+        self._p_swing_prev = 0.0
 
     def _layout_rows(self, fs: tuple[str, ...]) -> None:
         """A sample is one row of values, written as one topic group: the state (joints,
@@ -304,19 +308,27 @@ class RunRecorder:
 
     def _energy(self, s: Any) -> None:
         """Energy topic values (J): shaft, cylinder work (trapezoidal integral of the rod
-        power), soil, then the losses summed per group."""
+        power), the swing drive's work (the same, of its shaft power) with the drive, soil,
+        then the losses summed per group."""
         e = s.energy
         p_work = 0  # summed left to right from 0, as sum() did (not math.fsum)
         for power in s.y[self._out_work].tolist():
             p_work += power
         if self._t_prev is not None:
             self.e_cylinders += 0.5 * (p_work + self._p_work_prev) * (s.t - self._t_prev)
-        self._t_prev, self._p_work_prev = s.t, p_work
         row = self._energy_view
-        row[:3] = e.shaft, self.e_cylinders, e.soil
+        if self._out_swing < 0:
+            row[:3] = e.shaft, self.e_cylinders, e.soil
+        else:
+            p_swing = float(s.y[self._out_swing])
+            if self._t_prev is not None:
+                self.e_swing += 0.5 * (p_swing + self._p_swing_prev) * (s.t - self._t_prev)
+            self._p_swing_prev = p_swing
+            row[:4] = e.shaft, self.e_cylinders, self.e_swing, e.soil
+        self._t_prev, self._p_work_prev = s.t, p_work
         # per-group sums, added in loss order like np.add.at (to the bit), ~1 us cheaper
-        row[3:] = np.bincount(self.model._group_of, weights=e.losses,
-                              minlength=len(self.model.loss_groups))
+        row[-len(self.model.loss_groups):] = np.bincount(
+            self.model._group_of, weights=e.losses, minlength=len(self.model.loss_groups))
 
     def _transforms(self) -> list[tuple[str, str, Any, Any]]:
         """World pose of every link body from this sample's frame placements."""

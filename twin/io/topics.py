@@ -137,12 +137,16 @@ def operator_topic(sections: Sequence[str]) -> TopicSpec:
     return TopicSpec("twin.OperatorCommand", fields, doc="operator commands")
 
 
-def energy_topic(losses: Sequence[str]) -> TopicSpec:
-    """Energy since the start: shaft input, hydraulic work on the cylinders, soil work and
-    one loss accumulator per named loss (e.g. ``"pump"``, ``"compensator_boom"``)."""
+def energy_topic(losses: Sequence[str], swing_drive: bool = False) -> TopicSpec:
+    """Energy since the start: shaft input, hydraulic work on the cylinders (and, with the
+    swing drive, the drive's work on the swing joint), soil work and one loss accumulator
+    per named loss (e.g. ``"pump"``, ``"compensator_boom"``)."""
     fields = [Field("e_shaft_j", "J", "mechanical energy into the pump shaft"),
-              Field("e_cylinders_j", "J", "hydraulic work delivered to the cylinders"),
-              Field("e_soil_j", "J", "work done on the soil")]
+              Field("e_cylinders_j", "J", "hydraulic work delivered to the cylinders")]
+    if swing_drive:
+        fields.append(Field("e_swing_j", "J", "work of the swing drive on the swing joint "
+                                              "(motor shaft work less friction)"))
+    fields.append(Field("e_soil_j", "J", "work done on the soil"))
     fields += [Field(f"e_loss_{n}_j", "J", f"energy lost in {n.replace('_', ' ')}")
                for n in losses]
     return TopicSpec("twin.EnergyState", fields, doc="energy and loss accumulators")
@@ -159,7 +163,7 @@ def excavator_topics(*, joints: Sequence[str], cylinders: Sequence[str],
     if swing_drive:
         topics[SWING_DRIVE] = SWING_DRIVE_STATE
     topics |= {SOIL: SOIL_STATE, TERRAIN: terrain_topic(terrain_points),
-               OPERATOR: operator_topic(sections), ENERGY: energy_topic(losses)}
+               OPERATOR: operator_topic(sections), ENERGY: energy_topic(losses, swing_drive)}
     return topics
 
 #: the log attachment with the values a run changed in its parameter files (by file: pump,
