@@ -330,7 +330,8 @@ def calibrate(log: FieldLog, names: Sequence[str], *, pump: PumpParams | None = 
     if max_replays < 1:
         raise TwinInputError(f"{max_replays}", field="--max-replays", expected=">= 1")
     inputs = inputs_from_field(log, engine_rpm=engine_rpm)
-    model = model or HydraulicReplayModel(pump or load_pump(), valve or load_dpx100())
+    model = model or HydraulicReplayModel(pump or load_pump(), valve or load_dpx100(),
+                                          functions=inputs.functions)
     problem = _Problem(log, model, inputs, names, max_replays)
     specs = [REPLAY_PARAMETERS[n] for n in names]
     z0 = np.array([model.nominal[n] for n in names]) / problem.typical

@@ -6,8 +6,9 @@ Two modes (``twin replay FIELD --mode ...``):
     The pump (MVP 60) and the DPX 100 sections run alone. Every working port is an ideal
     pressure source (:class:`twin.hydraulics.circuit.PortSpec` ``source:<name>``) that
     plays the measured cylinder chamber pressure (port A = ``p_<function>_ext``, the cap
-    side; port B = ``p_<function>_ret``, the rod side), so the measured loads act on the
-    valve and the pump without a model of the machine. The spools follow the measured
+    side; port B = ``p_<function>_ret``, the rod side; the swing motor's ``p_swing_a`` and
+    ``p_swing_b``), so the measured loads act on the valve and the pump without a model of
+    the machine. The spools follow the measured
     pilot pressures, the shaft the measured engine speed. A port whose pressure the log
     lacks gets :data:`FALLBACK_PORT_PRESSURE` (assumed: a light constant load); the result
     lists every such port in ``notes``.
@@ -16,6 +17,10 @@ Two modes (``twin replay FIELD --mode ...``):
     line. :class:`PilotReplayOperator` plays the measured pilot pressures as signed stroke
     fractions; the shaft turns at the measured engine speed (the prime mover is replaced by
     the measurement).
+
+Sections: boom, arm and bucket always, and the swing when the log carries a swing pilot
+(``pilot_swing_a``/``_b``): its section joins the hydraulic replay, and a full replay runs
+with the swing drive (:func:`replay_functions`).
 
 Pilot convention: ``pilot_<function>_a`` is the pilot line that shifts the spool towards
 P -> A (port A feeds the cap side: the cylinder extends), ``pilot_<function>_b`` the one
@@ -63,6 +68,7 @@ from twin.scenario import (
     ENGINE_RPM_RANGE,
     FUNCTIONS,
     MAX_DURATION_S,
+    has_swing_drive,
     parameter_overrides_of,
     pump_and_valve,
 )
@@ -158,7 +164,8 @@ class _ScaledCurve:
 
 def replay_circuit_spec(functions: Sequence[str] = FUNCTIONS,
                         ls_bleed_diameter: float | None = None) -> ci.CircuitSpec:
-    """MVP 60 + one DPX 100 section per function, port A/B on sources ``<f>_ext``/``<f>_ret``.
+    """MVP 60 + one DPX 100 section per function, port A/B on sources ``<f>_ext``/``<f>_ret``
+    (for the swing too: its motor ports A and B).
 
     The LS line drains through ``ls_bleed_diameter`` (m; None: the machine's bleed
     :data:`twin.cosim.MACHINE_LS_BLEED`), as :func:`twin.cosim.machine_circuit` builds the
@@ -294,7 +301,11 @@ class HydraulicReplayModel:
 
     def run(self, inputs: ReplayInputs, params: Mapping[str, float] | None = None
             ) -> HydraulicRun:
-        """Replay ``inputs`` (states at every step)."""
+        """Replay ``inputs`` (states at every step); the model must have their sections."""
+        if inputs.functions != self.functions:
+            raise ValueError(f"the log drives the sections {', '.join(inputs.functions)}, the "
+                             f"model has {', '.join(self.functions)}: build it with "
+                             f"functions=replay_functions(log)")
         start = time.perf_counter()
         U = self.input_matrix(inputs, params)
         x = self.circuit.x0()
@@ -349,10 +360,12 @@ class ReplayInputs:
     source: str
     t_steps: np.ndarray  # s, field-log clock, step boundaries
     pilots: dict[str, tuple[Callable | None, Callable | None]]  # function -> (a, b)
-    ports: dict[tuple[str, str], Callable | None]  # (function, "ext"|"ret") -> p(t)
+    ports: dict[tuple[str, str], Callable | None]  # (function, "ext"|"ret": A|B) -> p(t)
     speed: Callable
     gaps: list[tuple[float, float]]
     notes: list[str] = field(default_factory=list)
+    #: the valve sections replayed (:func:`replay_functions`)
+    functions: tuple[str, ...] = FUNCTIONS
 
     @property
     def n_steps(self) -> int:
@@ -417,13 +430,31 @@ def _usable(log: FieldLog, name: str) -> bool:
     return name in log and bool(log.valid(name).any())
 
 
-def inputs_from_field(log: FieldLog, *, dt: float = REPLAY_DT, functions: Sequence[str] =
-                      FUNCTIONS, engine_rpm: float | None = None) -> ReplayInputs:
-    """The replay inputs of a field log; TwinInputError naming the file and the channel
-    when the log cannot drive a replay (no pilot pressure, no engine speed, longer than
-    :data:`MAX_REPLAY_S`), or for an ``engine_rpm`` out of :data:`ENGINE_RPM_RANGE`."""
+def replay_functions(log: FieldLog) -> tuple[str, ...]:
+    """The valve sections a replay of ``log`` drives: boom, arm and bucket, and the swing
+    when the log carries a swing pilot with values."""
+    swing = any(_usable(log, f"pilot_{ci.SWING}_{s}") for s in "ab")
+    return (*FUNCTIONS, ci.SWING) if swing else FUNCTIONS
+
+
+def port_channel(function: str, side: str) -> str:
+    """The field channel of a section's work port A (``side`` "ext") or B ("ret"): the
+    cylinder's cap or rod side (``p_boom_ext``), the swing motor's port (``p_swing_a``)."""
+    if function == ci.SWING:
+        return f"p_{ci.SWING}_{'a' if side == 'ext' else 'b'}"
+    return f"p_{function}_{side}"
+
+
+def inputs_from_field(log: FieldLog, *, dt: float = REPLAY_DT,
+                      functions: Sequence[str] | None = None,
+                      engine_rpm: float | None = None) -> ReplayInputs:
+    """The replay inputs of a field log for ``functions`` (None: :func:`replay_functions`);
+    TwinInputError naming the file and the channel when the log cannot drive a replay (no
+    pilot pressure, no engine speed, longer than :data:`MAX_REPLAY_S`), or for an
+    ``engine_rpm`` out of :data:`ENGINE_RPM_RANGE`."""
     check_engine_rpm(engine_rpm)
     _check_span(log, dt)
+    functions = replay_functions(log) if functions is None else tuple(functions)
     pilots, notes = {}, []
     for f in functions:
         a, b = (log.interpolator(f"pilot_{f}_{s}") if _usable(log, f"pilot_{f}_{s}") else None
@@ -435,8 +466,8 @@ def inputs_from_field(log: FieldLog, *, dt: float = REPLAY_DT, functions: Sequen
         raise TwinInputError(f"no pilot pressure channel to drive the valve (pilot channels "
                              f"with values: {present})", file=log.source,
                              field="pilot_<function>_<a|b>",
-                             expected="a column such as pilot_bucket_a_bar for boom, arm or "
-                                      "bucket")
+                             expected="a column such as pilot_bucket_a_bar for boom, arm, "
+                                      "bucket or swing")
     ignored = [p for p in log.pilots if not any(p.startswith(f"pilot_{f}_") for f in functions)]
     if ignored:
         notes.append(f"pilot channels of no modelled function ignored: {', '.join(ignored)}")
@@ -444,7 +475,7 @@ def inputs_from_field(log: FieldLog, *, dt: float = REPLAY_DT, functions: Sequen
     fallback = []
     for f in functions:
         for side in ("ext", "ret"):
-            name = f"p_{f}_{side}"
+            name = port_channel(f, side)
             ports[(f, side)] = log.interpolator(name) if _usable(log, name) else None
             if ports[(f, side)] is None:
                 fallback.append(name)
@@ -466,7 +497,7 @@ def inputs_from_field(log: FieldLog, *, dt: float = REPLAY_DT, functions: Sequen
         raise TwinInputError(f"the log spans {t1 - t0:g} s", file=log.source, field="time",
                              expected=f"at least one replay step ({dt * 1e3:g} ms)")
     return ReplayInputs(log.source, t0 + dt * np.arange(n + 1), pilots, ports, speed,
-                        list(log.gaps), notes)
+                        list(log.gaps), notes, functions)
 
 
 # ============================================================================================
@@ -585,12 +616,15 @@ class PilotReplayOperator:
         return np.clip(p / self.full_stroke_pilot, -1.0, 1.0)
 
 
-def default_scenario(engine_rpm: float, soil: str, duration_s: float) -> Any:
+def default_scenario(engine_rpm: float, soil: str, duration_s: float,
+                     swing_drive: bool = False) -> Any:
     """The scenario of a replay without ``--scenario``: bundled machine and parameters,
-    every cylinder at mid-stroke, flat ground at z = 0, ideal engine."""
+    every cylinder at mid-stroke, flat ground at z = 0, ideal engine; with the bundled
+    swing drive when ``swing_drive``."""
     from twin.scenario import parse_scenario
 
     return parse_scenario({
+        "circuit": {"swing_drive": "bundled"} if swing_drive else {},
         "meta": {"name": "replay", "description": "field-log replay (default scenario)"},
         "engine": {"speed_rpm": min(max(engine_rpm, ENGINE_RPM_RANGE[0]), ENGINE_RPM_RANGE[1]),
                    "model": "ideal"},
@@ -623,17 +657,20 @@ def replay_full(log: FieldLog, *, scenario: Any = None, scenario_file: str | Non
     inputs = inputs_from_field(log, engine_rpm=engine_rpm)
     duration = inputs.n_steps * REPLAY_DT
     speed0 = float(inputs.engine_speed(inputs.t_start))
+    swing = ci.SWING in inputs.functions  # a logged swing pilot: the machine has the drive
     if scenario is None:
-        scenario = default_scenario(speed0 * 30 / math.pi, soil or "none", duration)
+        scenario = default_scenario(speed0 * 30 / math.pi, soil or "none", duration, swing)
     else:
         updates = {"run": scenario.run.model_copy(update={"duration_s": duration,
                                                            "macro_step_ms": REPLAY_DT * 1e3})}
         if soil is not None:
             updates["soil"] = scenario.soil.model_copy(update={"type": soil})
+        if swing and not has_swing_drive(scenario):
+            updates["circuit"] = scenario.circuit.model_copy(update={"swing_drive": "bundled"})
         scenario = scenario.model_copy(update=updates)
     with build_guard():
         model = cosim.TwinModel.from_scenario(scenario, scenario_file)
-    model.operator = PilotReplayOperator(model.functions, inputs, model.pilot_full)
+    model.operator = PilotReplayOperator(model.sections, inputs, model.pilot_full)
     model.engine = None  # the measured speed drives the shaft
     model.engine_speed = speed0
     every = _log_steps(inputs.n_steps, REPLAY_DT, log_rate_hz)
@@ -710,6 +747,10 @@ class _FullRecorder:
         c = model.circuit
         self.si = {n: c.state_index(n) for n in c.state_names}
         self.o = model.out_index
+        from twin.io.sim_log import SWING_OUTPUTS  # the /swing_drive fields' outputs
+
+        self._swing_out = [self.o[f"{ci.SWING}.{k}"] for k in SWING_OUTPUTS] \
+            if model.swing_drive else []
 
     def sample(self, s: Any) -> None:
         k, self.k = self.k, self.k + 1
@@ -722,7 +763,7 @@ class _FullRecorder:
                 y[o["pump.q_out"]], x[si["pump.x_fc"]], x[si["pump.x_pc"]],
                 s.u[m.u_shaft], y[o["pump.torque"]]]
         self._add(tp.PUMP, pump)
-        for f in m.functions:
+        for f in m.sections:
             self._add(tp.VALVE_PREFIX + f, [
                 x[si[f"{f}.x_spool"]], x[si[f"{f}.x_comp"]], math.nan, x[si[f"{f}.p_int"]],
                 x[si[f"{f}.p_bridge"]], y[o[f"{f}.p_a"]], y[o[f"{f}.p_b"]],
@@ -733,13 +774,15 @@ class _FullRecorder:
                 s.u[m.u_len[i]], s.u[m.u_speed_cyl[i]], y[o[f"{f}.force"]],
                 y[o[f"{f}.p_head"]], y[o[f"{f}.p_rod"]], y[o[f"{f}.q_head"]],
                 y[o[f"{f}.q_rod"]], *anchors_a[i], *anchors_b[i]])
+        if self._swing_out:
+            self._add(tp.SWING_DRIVE, [y[i] for i in self._swing_out])
         joints = m.machine.joint_names
         q, v = np.asarray(s.mech.q), np.asarray(s.mech.v)
         self._add(tp.JOINTS, [val for j in joints
                               for val in (q[m.machine.q_index(j)], v[_v_index(m.machine, j)])])
         tt = self.t[-1]
         ops = []
-        for f in m.functions:
+        for f in m.sections:
             ops += [float(self.inputs.pilot_line(f, "a", tt)),
                     float(self.inputs.pilot_line(f, "b", tt))]
         self._add(tp.OPERATOR, [*ops, s.u[m.u_shaft]])
@@ -749,9 +792,10 @@ class _FullRecorder:
 
     def topics(self) -> dict[str, tuple[Any, np.ndarray, np.ndarray]]:
         m = self.model
-        specs = {tp.PUMP: tp.PUMP_STATE, tp.OPERATOR: tp.operator_topic(m.functions),
-                 tp.JOINTS: tp.joint_states_topic(m.machine.joint_names)}
-        specs |= {tp.VALVE_PREFIX + f: tp.VALVE_SECTION for f in m.functions}
+        specs = {tp.PUMP: tp.PUMP_STATE, tp.OPERATOR: tp.operator_topic(m.sections),
+                 tp.JOINTS: tp.joint_states_topic(m.machine.joint_names),
+                 tp.SWING_DRIVE: tp.SWING_DRIVE_STATE}
+        specs |= {tp.VALVE_PREFIX + f: tp.VALVE_SECTION for f in m.sections}
         specs |= {tp.CYLINDER_PREFIX + f: tp.CYLINDER for f in m.functions}
         t = np.asarray(self.t)
         return {name: (specs[name], t, np.vstack(rows)) for name, rows in self.rows.items()}
@@ -784,7 +828,7 @@ def replay(log: FieldLog, *, mode: str = "hydraulics", pump: PumpParams | None =
                            log_rate_hz=log_rate_hz, engine_rpm=engine_rpm, out=out,
                            field_path=field_path)
     inputs = inputs_from_field(log, engine_rpm=engine_rpm)
-    model = model or HydraulicReplayModel(pump, valve)
+    model = model or HydraulicReplayModel(pump, valve, functions=inputs.functions)
     return hydraulic_result(model.run(inputs), log_rate_hz)
 
 
@@ -853,6 +897,6 @@ __all__ = [
     "REPLAY_PARAMETERS", "check_engine_rpm",
     "HydraulicReplayModel", "HydraulicRun", "PilotReplayOperator", "ReplayInputs",
     "ReplayParameter", "ReplayResult", "field_log_from_run", "hydraulic_result",
-    "inputs_from_field", "ls_bleed_of", "nominal_values", "pump_and_valve", "replay",
-    "replay_circuit_spec", "replay_full", "write_replay_log",
+    "inputs_from_field", "ls_bleed_of", "nominal_values", "port_channel", "pump_and_valve",
+    "replay", "replay_circuit_spec", "replay_full", "replay_functions", "write_replay_log",
 ]

@@ -6,8 +6,11 @@ from twin.io.field import SI_UNIT, channel_table, expected_channels
 
 RUN_TOPICS = {
     topics.PUMP: topics.PUMP_STATE,
-    topics.OPERATOR: topics.operator_topic(["boom", "arm", "bucket"]),
     **{topics.CYLINDER_PREFIX + c: topics.CYLINDER for c in ("boom", "arm", "bucket")},
+    # a run with the swing drive: its operator topic carries the swing pilots
+    topics.OPERATOR: topics.operator_topic(["boom", "arm", "bucket", "swing"]),
+    topics.SWING_DRIVE: topics.SWING_DRIVE_STATE,
+    topics.JOINTS: topics.joint_states_topic(["swing", "boom", "arm", "bucket"]),
 }
 
 

@@ -53,7 +53,13 @@ def execute(args: argparse.Namespace) -> int:
         return 0
     from twin import calibrate as cal
     from twin.io.field import read_field_log
-    from twin.replay import HydraulicReplayModel, check_engine_rpm, ls_bleed_of, pump_and_valve
+    from twin.replay import (
+        HydraulicReplayModel,
+        check_engine_rpm,
+        ls_bleed_of,
+        pump_and_valve,
+        replay_functions,
+    )
     from twin.scenario import load_scenario, parameter_overrides
 
     names = cal.parse_names(args.params or [])
@@ -71,7 +77,8 @@ def execute(args: argparse.Namespace) -> int:
         cal.check_outputs(names, args.output, protect=protect, force=args.force)
     log = read_field_log(args.field, args.mapping)
     with held_while_building():  # a Ctrl-C here could be lost inside CasADi
-        model = HydraulicReplayModel(pump, valve, ls_bleed_diameter=ls_bleed_of(scenario))
+        model = HydraulicReplayModel(pump, valve, functions=replay_functions(log),
+                                     ls_bleed_diameter=ls_bleed_of(scenario))
     result = cal.calibrate(log, names, model=model, engine_rpm=args.engine_rpm,
                            max_replays=args.max_replays)
     if args.output:

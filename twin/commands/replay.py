@@ -87,6 +87,7 @@ def execute(args: argparse.Namespace) -> int:
         else:
             with held_while_building():  # a Ctrl-C here could be lost inside CasADi
                 model = rp.HydraulicReplayModel(pump, valve,
+                                                functions=rp.replay_functions(log),
                                                 ls_bleed_diameter=rp.ls_bleed_of(scenario))
             result = rp.replay(log, model=model, log_rate_hz=args.log_rate,
                                engine_rpm=args.engine_rpm)

@@ -40,7 +40,7 @@ _CYLINDER_OUTPUTS = ("force", "p_head", "p_rod", "q_head", "q_rod")
 _VALVE_OUTPUTS = ("x_spool", "x_comp", "f_piston", "p_int", "p_bridge", "p_a", "p_b",
                   "q_port_a", "q_port_b")
 #: circuit outputs of the swing drive topic (after "swing."), in field order
-_SWING_OUTPUTS = ("torque", "p_a", "p_b", "q_a", "q_b", "q_relief", "t_friction")
+SWING_OUTPUTS = ("torque", "p_a", "p_b", "q_a", "q_b", "q_relief", "t_friction")
 #: pump topic fields from circuit outputs, from circuit states, and the shaft speed input
 _PUMP_OUTPUTS, _PUMP_OUTPUTS_AT = ("p_supply", "p_ls", "pump.q_out", "pump.torque"), [0, 1, 4, 8]
 _PUMP_STATES, _PUMP_STATES_AT = ("pump.alpha", "pump.p_c", "pump.x_fc", "pump.x_pc"), [2, 3, 5, 6]
@@ -225,7 +225,7 @@ class RunRecorder:
                   [o[f"{f}.{k}"] for f in self.sections for k in _VALVE_OUTPUTS]]
         if model.swing_drive:
             y_to.append(position[at[tp.SWING_DRIVE]])
-            y_from.append([o[f"{SWING}.{k}"] for k in _SWING_OUTPUTS])
+            y_from.append([o[f"{SWING}.{k}"] for k in SWING_OUTPUTS])
         u_to = [cylinders[:, 0], cylinders[:, 1], pump[[_PUMP_SHAFT_AT]]]
         u_from = [model.u_len, model.u_speed_cyl, [model.u_shaft]]
         nq = joints.size // 2
