@@ -131,3 +131,17 @@ def test_a_log_cut_anywhere_reads_a_prefix(finished_log: Path, tmp_path: Path,
         assert np.array_equal(part.time, whole.time[:n])
         for name in part:
             assert np.array_equal(part[name], whole[name][:n], equal_nan=True)
+
+
+def test_a_damaged_attachment_of_a_recovered_log_is_refused(killed_log: Path,
+                                                            tmp_path: Path) -> None:
+    """Read without its summary, a log's attachments were not CRC-checked: a damaged
+    scenario was used as it read."""
+    data = bytearray(killed_log.read_bytes())
+    data[data.index(b"x = 1") + len("x = ")] = ord("2")
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(TwinInputError) as info:
+        RunLog.open(bad, recover=True)
+    assert info.value.one_line() == (f"{bad}: corrupt MCAP attachment 'scenario.toml' (CRC "
+                                     "mismatch) (expected an undamaged log)")

@@ -523,6 +523,8 @@ def _read_index(path: Path) -> _Contents | None:
                 contents.t_end_ns = summary.statistics.message_end_time
             contents.attachments = list(reader.iter_attachments())
             contents.metadata = list(reader.iter_metadata())
+        except TwinInputError:  # a damaged attachment of a log read linearly
+            raise
         except Exception as exc:  # any damage to the summary section
             raise TwinInputError(f"corrupt MCAP summary ({type(exc).__name__}: {exc})",
                                  file=path) from None
@@ -554,9 +556,12 @@ def _scan(path: Path, *, wanted: set[str], sink: Any) -> _Contents:
     """
     contents = _Contents()
     topic_of: dict[int, str] = {}
+    attachment_places: list[_Place] = []
     with path.open("rb") as fh:
         records = StreamReader(fh, validate_crcs=True).records
         while True:
+            # an attachment is a top-level record (never in a chunk), read from here on
+            start = fh.tell()
             try:
                 record = next(records)
             except StopIteration:
@@ -576,6 +581,17 @@ def _scan(path: Path, *, wanted: set[str], sink: Any) -> _Contents:
                 topic_of[record.id] = record.topic
             elif isinstance(record, McapAttachment):
                 contents.attachments.append(record)
+                attachment_places.append(_Place(start, fh.tell() - start, record.name))
             elif isinstance(record, Metadata):
                 contents.metadata.append(record)
+        _check_attachment_crcs(fh, attachment_places, path)
     return contents
+
+
+class _Place(NamedTuple):
+    """Where a record lies in the file (the fields of an attachment index that
+    :func:`_check_attachment_crcs` reads), for a log read without its summary."""
+
+    offset: int
+    length: int
+    name: str
