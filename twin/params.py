@@ -18,6 +18,7 @@ naming the file, the key and what was expected.
 from __future__ import annotations
 
 import hashlib
+import re
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -298,6 +299,24 @@ def load_params(path: str | Path, schema: Mapping[str, Spec], name: str = "") ->
 
 #: how an override is written (see :func:`parse_overrides`)
 OVERRIDE_FORM = '"VALUE UNIT" such as "-0.2 mm", or { value = ..., unit = "..." }'
+_LEADING_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+
+
+def quantity_problem(text: str) -> tuple[str, str] | None:
+    """What is wrong with a ``"VALUE UNIT"`` text that does not read as one, as (problem,
+    expected); None if it is not one of the mistakes named here. A number glued to its unit
+    (``-0.2mm``) is refused, not split: units such as ``1/s`` and ``1`` begin with a digit,
+    so ``21/s`` could be 21 s^-1 or 2 of "1/s"; the space says where the number ends."""
+    number = text.strip().partition(" ")[0]
+    if number.lower().lstrip("+-") in ("nan", "inf", "infinity"):
+        return (f"{text!r}: {number} is not finite",
+                "a finite number and its unit, such as -0.2 mm")
+    glued = _LEADING_NUMBER.match(number)
+    if glued and units.is_unit(number[glued.end():]):
+        spaced = f"{glued.group()} {number[glued.end():]}"
+        return (f"{text!r} has no space between the number and its unit",
+                f'"{spaced}": units such as 1/s begin with a digit, the space ends the number')
+    return None
 
 
 def parse_overrides(entries: Mapping[str, Any], schema: Mapping[str, Spec], *,
@@ -352,6 +371,9 @@ def _override_node(node: Any, spec: Spec, name: str, file: str, source: str
     if not isinstance(node, str):
         raise TwinInputError(f"{node!r} has no unit", file=file, field=name,
                              expected=OVERRIDE_FORM)
+    problem = quantity_problem(node)
+    if problem:
+        raise TwinInputError(problem[0], file=file, field=name, expected=problem[1])
     number, _, unit = node.strip().partition(" ")
     try:
         value = float(number)

@@ -37,6 +37,7 @@ from typing import Any
 
 from twin.commands.interrupts import held_until_done, held_while_building
 from twin.errors import SimulationDiverged, TwinInputError
+from twin.params import quantity_problem
 
 #: most cases a sweep may have: 10 000 cases of a 13 s duty cycle are ~12 CPU hours here;
 #: a larger grid is more likely a typo (an extra --set) than a plan
@@ -139,8 +140,9 @@ def _scalar(text: str, where: str) -> Any:
     except tomllib.TOMLDecodeError:
         if _BARE_WORD.match(text) or _QUANTITY.match(text):
             return text
-        raise TwinInputError(f"cannot read the value {text!r}", field=where,
-                             expected="a number or a string") from None
+        problem, expected = quantity_problem(text) or (f"cannot read the value {text!r}",
+                                                       "a number or a string")
+        raise TwinInputError(problem, field=where, expected=expected) from None
     if isinstance(value, dict | list):
         raise TwinInputError(f"{text!r} is not a single value", field=where,
                              expected="a number or a string")

@@ -32,6 +32,10 @@ def test_a_number_with_any_unit_is_a_quantity_for_the_override_to_check():
     ("operator.via[0].t_s=1", "bad field path"),
     ("x=[1, 2]", "cannot read"),  # the comma splits it: not one value
     ("x={a = 1}", "not a single value"),
+    # both were "cannot read the value": say what is wrong
+    ("circuit.pump_overrides.fc.preload_shift=nan mm", "'nan mm': nan is not finite"),
+    ("circuit.pump_overrides.fc.preload_shift=-0.2mm",
+     "'-0.2mm' has no space between the number and its unit (expected \"-0.2 mm\""),
 ])
 def test_bad_set_texts_are_one_line_naming_the_set(text, says):
     with pytest.raises(TwinInputError) as err:
