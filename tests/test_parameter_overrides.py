@@ -288,3 +288,27 @@ def test_a_machine_override_given_by_set_names_the_set(capsys, tmp_path):
     assert rc == 2 and len(err.splitlines()) == 1
     assert "--set machine.overrides.cylinders.boom.bore=50 mm: " in err
     assert "rod 60 mm is not thinner than the bore 50 mm" in err
+
+
+def test_a_stroke_override_that_leaves_out_a_planned_length_is_blamed_for_it(capsys,
+                                                                              tmp_path):
+    """A short boom stroke was reported as an error of operator.via[1].boom_mm, a field
+    nobody changed: the override is the cause (the point is named as what it leaves out)."""
+    rc = main(["run", str(bundled_path("scenarios", "dig-clay-1500rpm.toml")), "--set",
+               "machine.overrides.cylinders.boom.stroke=300 mm", "-o", str(tmp_path / "r.mcap")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1
+    assert "--set machine.overrides.cylinders.boom.stroke=300 mm: " in err
+    assert "leaves the boom cylinder 1280-1580 mm long, and operator.via[1] needs 1871 mm" in err
+    assert not (tmp_path / "r.mcap").exists()
+
+
+def test_a_min_length_override_in_the_scenario_is_blamed_for_the_initial_pose():
+    from twin.cosim import TwinModel  # noqa: PLC0415
+
+    sc = _table_with("machine", {"overrides": {"cylinders": {"boom": {"min_length": "2 m"}}}})
+    with pytest.raises(TwinInputError) as err:
+        TwinModel.from_scenario(sc, str(TABLE), compile=False)
+    assert (err.value.file, err.value.field) == (
+        str(TABLE), "machine.overrides.cylinders.boom.min_length")
+    assert "and initial needs 1900 mm" in err.value.problem

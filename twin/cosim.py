@@ -468,11 +468,19 @@ def initial_pose(machine: Machine, sc: Scenario, file: str | None,
 def _check_strokes(machine: Machine, lengths: np.ndarray, file: str | None, where: str) -> None:
     for c, length in zip(machine.cylinder_names, lengths, strict=True):
         p = machine.cylinder_params[c]
-        if not (p.min_length - 1e-9 <= length <= p.max_length + 1e-9):
+        if p.min_length - 1e-9 <= length <= p.max_length + 1e-9:
+            continue
+        span = f"{p.min_length * 1e3:.0f}-{p.max_length * 1e3:.0f} mm"
+        cause = next((machine.overridden[k] for k in (f"cylinders.{c}.stroke",
+                                                      f"cylinders.{c}.min_length")
+                      if k in machine.overridden), None)
+        if cause is not None:  # the override moved the stroke, not the point out of it
             raise TwinInputError(
-                f"{c} cylinder length {length * 1e3:.0f} mm is outside its stroke",
-                file=file, field=f"{where}.{c}_mm",
-                expected=f"{p.min_length * 1e3:.0f}-{p.max_length * 1e3:.0f} mm")
+                f"leaves the {c} cylinder {span} long, and {where} needs {length * 1e3:.0f} mm",
+                file=cause[0], field=cause[1],
+                expected=f"a {c} stroke holding every length the scenario plans")
+        raise TwinInputError(f"{c} cylinder length {length * 1e3:.0f} mm is outside its stroke",
+                             file=file, field=f"{where}.{c}_mm", expected=span)
 
 
 def _q_from_joint_deg(machine: Machine, angles_deg: Sequence[float], swing_deg: float,

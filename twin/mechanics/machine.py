@@ -341,6 +341,11 @@ class Machine:
         return self._data.file
 
     @property
+    def overridden(self) -> Mapping[str, tuple[str, str]]:
+        """Machine data keys an override set, each with the (file, field) it came from."""
+        return MappingProxyType(dict(self._data.overridden))
+
+    @property
     def data_digest(self) -> str:
         """Digest of the machine data file (identifies it in logs)."""
         return self._data.digest

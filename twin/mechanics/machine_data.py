@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -80,6 +80,9 @@ class MachineData:
     cylinders: tuple[CylinderParams, ...]
     sources: Mapping[str, str]
     digest: str
+    #: key -> (file, field) of the override that set it (``load_machine_data``'s
+    #: ``values_at``): what an error a value causes is laid to
+    overridden: Mapping[str, tuple[str, str]] = field(default_factory=dict)
 
 
 def schema_for(cylinder_names: list[str]) -> dict[str, Spec]:
@@ -126,15 +129,15 @@ def load_machine_data(path: str | Path,
     if values:
         ps = ps.with_values(values)
     file = str(path)
+    overridden = {k: (values_at[0], f"{values_at[1]}.{k}") for k in values or {}} \
+        if values_at else {}
     cyls = []
     for name in names:
         g = ps.group(f"cylinders.{name}")
         if g["rod"] >= g["bore"]:
             key = next((f"cylinders.{name}.{k}" for k in ("rod", "bore")
-                        if f"cylinders.{name}.{k}" in (values or {})), None)
-            at_file, at_field = (values_at or (file, ""))
-            where = (at_file, f"{at_field}.{key}") if key and values_at else (
-                file, f"cylinders.{name}.rod")
+                        if f"cylinders.{name}.{k}" in overridden), None)
+            where = overridden[key] if key else (file, f"cylinders.{name}.rod")
             raise TwinInputError(f"rod {g['rod'] * 1e3:g} mm is not thinner than the bore "
                                  f"{g['bore'] * 1e3:g} mm", file=where[0], field=where[1],
                                  expected="rod < bore")
@@ -150,4 +153,5 @@ def load_machine_data(path: str | Path,
         passive_joints=passive,
         tip_frame=_text(ps, "frames.tip", file),
         swing_joint=_text(ps, "frames.swing_joint", file),
-        cylinders=tuple(cyls), sources=dict(ps.sources), digest=ps.digest())
+        cylinders=tuple(cyls), sources=dict(ps.sources), digest=ps.digest(),
+        overridden=overridden)
