@@ -312,3 +312,17 @@ def test_a_min_length_override_in_the_scenario_is_blamed_for_the_initial_pose():
     assert (err.value.file, err.value.field) == (
         str(TABLE), "machine.overrides.cylinders.boom.min_length")
     assert "and initial needs 1900 mm" in err.value.problem
+
+
+def test_a_value_far_out_of_range_is_refused_before_the_run(capsys, tmp_path):
+    """preload_shift = 1e30 mm had a lower bound and no upper one: the run diverged at t = 0
+    (exit 3). Refused now, naming the --set, the key and the range."""
+    rc = main(["run", str(TABLE), "--set", "circuit.pump_overrides.fc.preload_shift=1e30 mm",
+               "-o", str(tmp_path / "r.mcap")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1
+    assert err.endswith(
+        "--set circuit.pump_overrides.fc.preload_shift=1e30 mm: circuit.pump_overrides."
+        "fc.preload_shift: value 1e+30 mm is above the maximum (expected a value >= -50 mm "
+        "and <= 50 mm: a position along a spool's travel of a few mm)")
+    assert not (tmp_path / "r.mcap").exists()

@@ -114,6 +114,88 @@ def test_pump_leak_diameter_has_a_maximum(tmp_path):
     assert old in text
     path = write(tmp_path, text.replace(old, "leak_diameter = { value = 700,"))
     with pytest.raises(TwinInputError, match=r"pump.leak_diameter: value 700 mm is above the "
-                                             r"maximum \(expected <= 3 mm\)"):
+                                             r"maximum \(expected a value >= 0 mm and <= 3 mm"):
         load_pump(path)
     load_pump(write(tmp_path, text.replace(old, "leak_diameter = { value = 3,")))
+
+
+# -- every numeric parameter of the bundled files has a plausible range ----------------------
+
+def _bundled_schemas():
+    """(file name, schema) of every bundled parameter file (the swing drive's aside: its
+    schema, twin/hydraulics/motor.py, is not covered here yet)."""
+    import tomllib
+
+    from twin.fluid import OIL_SCHEMA
+    from twin.hydraulics.cylinder import CYLINDER_SCHEMA
+    from twin.hydraulics.pump import PUMP_SCHEMA
+    from twin.hydraulics.valve import VALVE_SCHEMA
+    from twin.mechanics.machine_data import machine_data_schema
+    from twin.prime_mover import SCHEMA as ENGINE_SCHEMA
+    from twin.resources import bundled_path, data_path
+    from twin.soil.contact import CONTACT_SCHEMA
+    from twin.soil.properties import SOIL_FIELDS
+
+    soils = [k for k in tomllib.loads(data_path("soils.toml").read_text()) if k != "meta"]
+    machine = bundled_path("urdf", "es850zt.machine.toml")
+    return [(data_path("mvp60.toml"), PUMP_SCHEMA), (data_path("dpx100.toml"), VALVE_SCHEMA),
+            (data_path("cylinders.toml"), CYLINDER_SCHEMA), (data_path("oil.toml"), OIL_SCHEMA),
+            (data_path("engine.toml"), ENGINE_SCHEMA),
+            (data_path("soil_contact.toml"), CONTACT_SCHEMA),
+            (data_path("soils.toml"), {f"{n}.{f}": spec for n in soils
+                                       for f, spec in SOIL_FIELDS.items()}),
+            (machine, machine_data_schema(machine))]
+
+
+#: what physics bounds closer than ten times the bundled value (a factor, a fraction, an
+#: angle, a property of oil or soil, the speed of a diesel)
+CAPPED = {"mvp60.toml": {"pump.swash_max", "pump.leak_diameter", "swash.hold_factor",
+                         "fc.cd_max", "fc.jet_angle", "pc.spring_shear_modulus"},
+          "dpx100.toml": {"main_spool.cd_max", "main_spool.jet_angle",
+                          "main_spool.spring_shear_modulus"},
+          "oil.toml": {"oil.temperature", "oil.density", "oil.polytropic_index", "oil.p_atm"},
+          "engine.toml": {"rated_speed", "droop", "anti_stall_start", "anti_stall_floor",
+                          "anti_stall_min"},
+          "soil_contact.toml": {"bucket.hold_empty_tilt", "contact.heap_angle"},
+          "soils.toml": {f"{n}.{f}" for n in ("loose_sand", "dense_sand", "gravel", "loam",
+                                              "clay")
+                         for f in ("unit_weight", "friction_angle", "interface_friction_angle",
+                                   "swell_factor")}}
+
+
+def _inside(spec: Spec, v) -> bool:
+    import numpy as np
+
+    v = np.asarray(v, dtype=float)
+    low = np.all(v > 0) if spec.positive else np.all(v >= spec.min)
+    return bool(low and np.all(v <= spec.max))
+
+
+@pytest.mark.parametrize("file, schema", _bundled_schemas(), ids=lambda v: getattr(v, "name", ""))
+def test_every_bundled_parameter_has_a_range_ten_times_either_way(file, schema):
+    """Parameters had a lower bound and no upper one: preload_shift = 1e30 mm diverged at
+    t = 0 (exit 3) instead of being refused. Each has one now, with its reason, and a sweep
+    ten times either way of the bundled value stays inside unless physics caps it."""
+    ps = load_params(file, schema)
+    numeric = {k: s for k, s in schema.items() if s.kind != "text" and k in ps}
+    for key, spec in numeric.items():
+        assert spec.max is not None and (spec.positive or spec.min is not None), key
+        assert spec.why and "\n" not in spec.why, key
+    y = {k: ps[k][1] if s.kind == "table" else ps[k] for k, s in numeric.items()}
+    capped = {k for k, v in y.items()
+              if not (_inside(numeric[k], v * 10) and _inside(numeric[k], v / 10))}
+    assert capped == CAPPED.get(file.name, set())
+
+
+def test_a_value_outside_its_range_names_the_range_and_why(tmp_path):
+    from twin.hydraulics.pump import load_pump
+    from twin.resources import data_path
+
+    text = data_path("mvp60.toml").read_text()
+    old = "preload_shift = { value = -0.114,"
+    path = write(tmp_path, text.replace(old, "preload_shift = { value = 1e30,"))
+    with pytest.raises(TwinInputError) as err:
+        load_pump(path)
+    assert err.value.one_line() == (
+        f"{path}: fc.preload_shift: value 1e+30 mm is above the maximum (expected a value "
+        ">= -50 mm and <= 50 mm: a position along a spool's travel of a few mm)")

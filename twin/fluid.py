@@ -32,14 +32,21 @@ from twin.resources import data_path
 
 OIL_SCHEMA: dict[str, Spec] = {
     "oil.name": Spec("1", kind="text"),
-    "oil.temperature": Spec("temperature", positive=True),
-    "oil.density": Spec("density", positive=True),
-    "oil.bulk_modulus": Spec("pressure", positive=True),
-    "oil.kinematic_viscosity": Spec("viscosity", positive=True),
-    "oil.air_fraction": Spec("1", min=0.0, max=0.2),
-    "oil.polytropic_index": Spec("1", min=1.0, max=1.67),
-    "oil.p_atm": Spec("pressure", positive=True),
-    "oil.p_floor_width": Spec("pressure", positive=True),
+    "oil.temperature": Spec("temperature", min=233.15, max=423.15,
+                            why="mineral oil from -40 to 150 degC"),
+    "oil.density": Spec("density", min=500.0, max=2000.0,
+                        why="hydraulic fluids are 850-1150 kg/m3"),
+    "oil.bulk_modulus": Spec("pressure", positive=True, max=2e10,
+                             why="ten times a mineral oil's 1.7 GPa"),
+    "oil.kinematic_viscosity": Spec("viscosity", positive=True, max=1e-2,
+                                    why="a cold start reaches thousands of cSt"),
+    "oil.air_fraction": Spec("1", min=0.0, max=0.2, why="entrained air is a few % at most"),
+    "oil.polytropic_index": Spec("1", min=1.0, max=1.67,
+                                 why="from isothermal (1) to adiabatic (1.4 for air)"),
+    "oil.p_atm": Spec("pressure", min=5e4, max=1.2e5,
+                      why="atmospheric pressure, from 5000 m up to below sea level"),
+    "oil.p_floor_width": Spec("pressure", positive=True, max=1e5,
+                              why="a smoothing width, under atmospheric pressure"),
 }
 
 

@@ -38,6 +38,10 @@ class Spec:
     ``dim`` is a dimension of :mod:`twin.units` (``"pressure"``, ``"volume"``...). For a
     table, ``dim`` is the dimension of y and ``x_dim`` that of x. ``monotone`` is
     ``"increasing"`` (strict) or ``"nondecreasing"`` for y; x must always increase.
+    ``min``/``positive`` and ``max`` are the plausible range of the value (of y for a table),
+    ``why`` says in a line what bounds it: generous (a sweep ten times either way passes
+    where physics allows), they catch typos and unit slips (mm for m, 1e30), which otherwise
+    diverged at t = 0 instead of being refused.
     """
 
     dim: str
@@ -49,6 +53,18 @@ class Spec:
     monotone: str | None = None
     required: bool = True
     doc: str = ""
+    why: str = ""
+
+    def range_text(self, unit: str) -> str:
+        """The range in ``unit``: ``a value > 0 mm and <= 200 mm``."""
+        def fmt(v: float) -> str:
+            return f"{units.from_si(v, unit):g} {unit}"
+
+        low = f">= {fmt(self.min)}" if self.min is not None else (
+            f"> {fmt(0.0)}" if self.positive else "")
+        high = f"<= {fmt(self.max)}" if self.max is not None else ""
+        text = "a value " + " and ".join(b for b in (low, high) if b)
+        return f"{text}: {self.why}" if self.why else text
 
 
 @dataclass
@@ -151,15 +167,14 @@ def _check_range(val: np.ndarray, spec: Spec, name: str, file: str, unit: str) -
         return f"{units.from_si(v, unit):g} {unit}"
 
     if spec.positive and np.any(val <= 0):
-        bad = float(np.min(val))
-        raise TwinInputError(f"value {fmt(bad)} is not positive", file=file, field=name,
-                             expected="a value > 0")
-    if spec.min is not None and np.any(val < spec.min):
-        raise TwinInputError(f"value {fmt(float(np.min(val)))} is below the minimum",
-                             file=file, field=name, expected=f">= {fmt(spec.min)}")
-    if spec.max is not None and np.any(val > spec.max):
-        raise TwinInputError(f"value {fmt(float(np.max(val)))} is above the maximum",
-                             file=file, field=name, expected=f"<= {fmt(spec.max)}")
+        problem = f"value {fmt(float(np.min(val)))} is not positive"
+    elif spec.min is not None and np.any(val < spec.min):
+        problem = f"value {fmt(float(np.min(val)))} is below the minimum"
+    elif spec.max is not None and np.any(val > spec.max):
+        problem = f"value {fmt(float(np.max(val)))} is above the maximum"
+    else:
+        return
+    raise TwinInputError(problem, file=file, field=name, expected=spec.range_text(unit))
 
 
 def _only_numbers(raw: Any) -> bool:

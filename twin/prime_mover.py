@@ -29,16 +29,21 @@ import numpy as np
 from twin.params import ParamSet, Spec, load_params
 from twin.resources import data_path
 
+_FRACTION = "a fraction of the set speed"
+_TORQUE = "ten times a 46 kW diesel's torque (240 N m here) and more"
 SCHEMA = {
-    "rated_power": Spec("power", positive=True),
-    "rated_speed": Spec("angular_speed", positive=True),
-    "peak_torque": Spec("torque", positive=True),
-    "droop": Spec("1", positive=True, max=0.5),
-    "inertia": Spec("inertia", positive=True),
-    "friction_torque": Spec("torque", min=0.0),
-    "anti_stall_start": Spec("1", positive=True, max=1.0),
-    "anti_stall_floor": Spec("1", positive=True, max=1.0),
-    "anti_stall_min": Spec("1", min=0.0, max=1.0),
+    "rated_power": Spec("power", positive=True, max=1e6,
+                        why="ten times the 46 kW of the class and more"),
+    "rated_speed": Spec("angular_speed", positive=True, max=6000 * np.pi / 30,
+                        why="diesels of this class run below 3000 r/min"),
+    "peak_torque": Spec("torque", positive=True, max=1e4, why=_TORQUE),
+    "droop": Spec("1", positive=True, max=0.5, why="a governor's droop, 8 % here"),
+    "inertia": Spec("inertia", positive=True, max=100.0,
+                    why="engine and flywheel (1.2 kg m2 here)"),
+    "friction_torque": Spec("torque", min=0.0, max=1e4, why=_TORQUE),
+    "anti_stall_start": Spec("1", positive=True, max=1.0, why=_FRACTION),
+    "anti_stall_floor": Spec("1", positive=True, max=1.0, why=_FRACTION),
+    "anti_stall_min": Spec("1", min=0.0, max=1.0, why="a fraction of the spool openings"),
 }
 
 

@@ -32,6 +32,7 @@ from twin.errors import TwinInputError
 from twin.fluid import Oil
 from twin.hydraulics import components as comp
 from twin.hydraulics import mathops as m
+from twin.hydraulics import ranges as r
 from twin.hydraulics.valve import laminar_leak
 from twin.params import ParamSet, Spec, load_params
 from twin.resources import data_path
@@ -40,27 +41,36 @@ from twin.resources import data_path
 MACHINE_CYLINDERS = ("boom", "arm", "bucket")
 BENCH = "bench"
 
+_FRICTION = r.or_zero({"max": 1e6, "why": "friction of a cylinder (a 110 mm bore pushes "
+                                            "950 kN at 1000 bar)"})
+_SPEED = {"positive": True, "max": 10.0, "why": "speeds of a cylinder, below 1 m/s"}
+_DAMPING = r.or_zero({"max": 1e8, "why": "a viscous force on a cylinder (2e5 N s/m here)"})
+_OIL_VOLUME = {"positive": True, "max": 0.05,
+               "why": "oil of a hose or cylinder chamber (0.45 l here)"}
+_HOSE = r.or_zero(_OIL_VOLUME)
+_LENGTH = {"positive": True, "max": 10.0, "why": "a cylinder of a construction machine"}
 _HYD_KEYS: dict[str, Spec] = {
-    "friction_coulomb": Spec("force", min=0.0),
-    "friction_static": Spec("force", min=0.0),
-    "stribeck_speed": Spec("speed", positive=True),
-    "viscous": Spec("damping", min=0.0),
-    "friction_speed_rounding": Spec("speed", positive=True),
-    "leakage_flow": Spec("flow", min=0.0),
-    "leakage_dp": Spec("pressure", positive=True),
-    "hose_volume_head": Spec("volume", min=0.0),
-    "hose_volume_rod": Spec("volume", min=0.0),
-    "stop_rounding": Spec("length", positive=True),
-    "stop_stiffness": Spec("stiffness", positive=True),
-    "stop_damping": Spec("damping", min=0.0),
+    "friction_coulomb": Spec("force", **_FRICTION),
+    "friction_static": Spec("force", **_FRICTION),
+    "stribeck_speed": Spec("speed", **_SPEED),
+    "viscous": Spec("damping", **_DAMPING),
+    "friction_speed_rounding": Spec("speed", **_SPEED),
+    "leakage_flow": Spec("flow", **r.or_zero(r.FLOW)),
+    "leakage_dp": Spec("pressure", **r.PRESSURE),
+    "hose_volume_head": Spec("volume", **_HOSE),
+    "hose_volume_rod": Spec("volume", **_HOSE),
+    "stop_rounding": Spec("length", positive=True, max=0.05,
+                          why="rounds an end stop: a small part of a stroke"),
+    "stop_stiffness": Spec("stiffness", **r.STOP_STIFFNESS),
+    "stop_damping": Spec("damping", **_DAMPING),
 }
 _GEOM_KEYS: dict[str, Spec] = {
-    "bore": Spec("length", positive=True),
-    "rod": Spec("length", positive=True),
-    "stroke": Spec("length", positive=True),
-    "min_length": Spec("length", positive=True),
-    "dead_volume_head": Spec("volume", positive=True),
-    "dead_volume_rod": Spec("volume", positive=True),
+    "bore": Spec("length", positive=True, max=1.0, why="a cylinder's bore (63 mm here)"),
+    "rod": Spec("length", positive=True, max=1.0, why="a cylinder's rod (36 mm here)"),
+    "stroke": Spec("length", **_LENGTH),
+    "min_length": Spec("length", **_LENGTH),
+    "dead_volume_head": Spec("volume", **_OIL_VOLUME),
+    "dead_volume_rod": Spec("volume", **_OIL_VOLUME),
 }
 
 

@@ -22,15 +22,20 @@ from twin.errors import TwinInputError
 from twin.params import Spec, parse_params, read_toml
 
 _TEXT = Spec("1", kind="text")
+#: plausible ranges (twin.params.Spec): generous, they catch unit slips such as mm for m
+_DIAMETER = {"positive": True, "max": 2.0, "why": "a cylinder of a construction machine"}
+_LENGTH = {"positive": True, "max": 20.0, "why": "a cylinder of a construction machine"}
+_DEAD_VOLUME = {"min": 0.0, "max": 0.05, "why": "oil left in a cylinder chamber (litres)"}
 _CYLINDER_FIELDS: dict[str, Spec] = {
     "barrel_frame": _TEXT,
     "rod_frame": _TEXT,
-    "bore": Spec("length", positive=True, doc="piston diameter"),
-    "rod": Spec("length", positive=True, doc="rod diameter"),
-    "stroke": Spec("length", positive=True),
-    "min_length": Spec("length", positive=True, doc="pin-to-pin length fully retracted"),
-    "dead_volume_head": Spec("volume", min=0.0, doc="head (cap) chamber at full retraction"),
-    "dead_volume_rod": Spec("volume", min=0.0, doc="rod chamber at full extension"),
+    "bore": Spec("length", **_DIAMETER, doc="piston diameter"),
+    "rod": Spec("length", **_DIAMETER, doc="rod diameter"),
+    "stroke": Spec("length", **_LENGTH),
+    "min_length": Spec("length", **_LENGTH, doc="pin-to-pin length fully retracted"),
+    "dead_volume_head": Spec("volume", **_DEAD_VOLUME,
+                             doc="head (cap) chamber at full retraction"),
+    "dead_volume_rod": Spec("volume", **_DEAD_VOLUME, doc="rod chamber at full extension"),
 }
 
 

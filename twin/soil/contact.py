@@ -38,19 +38,26 @@ from twin.soil.properties import SoilProperties
 from twin.soil.reece import WedgeForce, penetration_force, wedge_force
 from twin.soil.terrain import Terrain
 
+_BUCKET = {"positive": True, "max": 10.0, "why": "a bucket of an excavator (0.75 m wide here)"}
+_ALONG_BUCKET = {"min": -5.0, "max": 5.0, "why": "a point of the bucket, from its lip"}
+_TILT = {"min": -math.pi / 2, "max": math.pi / 2, "why": "a tilt of the bucket, +-90 deg"}
+_SMOOTHING = {"positive": True, "max": 1.0, "why": "a smoothing of the contact (mm here)"}
 CONTACT_SCHEMA: dict[str, Spec] = {
-    "bucket.width": Spec("length", positive=True),
-    "bucket.heaped_capacity": Spec("volume", positive=True),
-    "bucket.edge_thickness": Spec("length", positive=True),
-    "bucket.centroid_along_lip": Spec("length"),
-    "bucket.centroid_across_lip": Spec("length"),
-    "bucket.hold_full_tilt": Spec("angle", min=-math.pi / 2, max=math.pi / 2),
-    "bucket.hold_empty_tilt": Spec("angle", min=-math.pi / 2, max=math.pi / 2),
-    "bucket.blade_length": Spec("length", positive=True, required=False),
-    "contact.ramp_depth": Spec("length", positive=True),
-    "contact.speed_scale": Spec("speed", positive=True),
-    "contact.heap_angle": Spec("angle", positive=True, max=math.radians(60.0)),
-    "contact.mobilisation_length": Spec("length", positive=True, required=False),
+    "bucket.width": Spec("length", **_BUCKET),
+    "bucket.heaped_capacity": Spec("volume", positive=True, max=10.0,
+                                   why="a bucket of an excavator (0.3 m3 here)"),
+    "bucket.edge_thickness": Spec("length", positive=True, max=0.5,
+                                  why="a cutting edge's thickness (25 mm here)"),
+    "bucket.centroid_along_lip": Spec("length", **_ALONG_BUCKET),
+    "bucket.centroid_across_lip": Spec("length", **_ALONG_BUCKET),
+    "bucket.hold_full_tilt": Spec("angle", **_TILT),
+    "bucket.hold_empty_tilt": Spec("angle", **_TILT),
+    "bucket.blade_length": Spec("length", **_BUCKET, required=False),
+    "contact.ramp_depth": Spec("length", **_SMOOTHING),
+    "contact.speed_scale": Spec("speed", **_SMOOTHING),
+    "contact.heap_angle": Spec("angle", positive=True, max=math.radians(60.0),
+                               why="a heap's slope, at most a soil's friction angle"),
+    "contact.mobilisation_length": Spec("length", **_SMOOTHING, required=False),
 }
 
 

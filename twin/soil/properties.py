@@ -19,13 +19,19 @@ from twin.resources import data_path
 GRAVITY = 9.80665  # m/s^2, standard gravity: turns unit weight into density
 
 #: field of a soil section -> what it must be (SI after loading)
+_STRENGTH = {"min": 0.0, "max": 1e6,
+             "why": "soil strength: 35 kPa for clay here, 1 MPa is a soft rock"}
 SOIL_FIELDS: dict[str, Spec] = {
-    "unit_weight": Spec("unit_weight", positive=True, doc="gamma, weight per bank volume"),
-    "cohesion": Spec("pressure", min=0.0, doc="c, soil-soil cohesion"),
-    "adhesion": Spec("pressure", min=0.0, doc="c_a, soil-tool adhesion"),
-    "friction_angle": Spec("angle", min=0.0, max=math.radians(60.0), doc="phi"),
-    "interface_friction_angle": Spec("angle", min=0.0, max=math.radians(50.0), doc="delta"),
-    "swell_factor": Spec("1", min=1.0, max=2.0, doc="loose volume / bank volume"),
+    "unit_weight": Spec("unit_weight", positive=True, max=5e4,
+                        why="soils weigh 12-23 kN/m3", doc="gamma, weight per bank volume"),
+    "cohesion": Spec("pressure", **_STRENGTH, doc="c, soil-soil cohesion"),
+    "adhesion": Spec("pressure", **_STRENGTH, doc="c_a, soil-tool adhesion"),
+    "friction_angle": Spec("angle", min=0.0, max=math.radians(60.0),
+                           why="soils' friction angles are 0-50 deg", doc="phi"),
+    "interface_friction_angle": Spec("angle", min=0.0, max=math.radians(50.0),
+                                     why="steel on soil, below phi", doc="delta"),
+    "swell_factor": Spec("1", min=1.0, max=2.0, why="soils swell 5-60 % when dug",
+                         doc="loose volume / bank volume"),
 }
 
 
