@@ -79,6 +79,7 @@ def test_a_table_is_replaced_by_an_inline_table_and_checked_like_the_file():
     ({"fc": {"preload_shift": "nan mm"}}, "fc.preload_shift", "not finite"),
     ({"fc": {"preload_shift": "-0.2mm"}}, "fc.preload_shift",
      "'-0.2mm' has no space between the number and its unit"),
+    ({"fc": {"preload_shift": "\u22120.2 mm"}}, "fc.preload_shift", "a typographic minus"),
     ({"fc": {"mass": "-3 g"}}, "fc.mass", "value -3 g is not positive"),
     ({"fc": 3}, "fc", "unknown parameter 'fc'"),
     ({"fc": {"mass": {"value": 20, "unit": "g", "sorce": "typo"}}}, "fc.mass.sorce",

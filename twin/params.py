@@ -323,6 +323,9 @@ def quantity_problem(text: str) -> tuple[str, str] | None:
     (``-0.2mm``) is refused, not split: units such as ``1/s`` and ``1`` begin with a digit,
     so ``21/s`` could be 21 s^-1 or 2 of "1/s"; the space says where the number ends."""
     number = text.strip().partition(" ")[0]
+    if number.startswith("\u2212"):  # copied from typeset text (the README's tables)
+        return (f"{text!r} starts with a typographic minus (U+2212)",
+                f"the ASCII minus: {'-' + text.strip()[1:]}")
     if number.lower().lstrip("+-") in ("nan", "inf", "infinity"):
         return (f"{text!r}: {number} is not finite",
                 "a finite number and its unit, such as -0.2 mm")

@@ -36,6 +36,8 @@ def test_a_number_with_any_unit_is_a_quantity_for_the_override_to_check():
     ("circuit.pump_overrides.fc.preload_shift=nan mm", "'nan mm': nan is not finite"),
     ("circuit.pump_overrides.fc.preload_shift=-0.2mm",
      "'-0.2mm' has no space between the number and its unit (expected \"-0.2 mm\""),
+    ("circuit.pump_overrides.fc.preload_shift=\u22120.2 mm",
+     "starts with a typographic minus (U+2212) (expected the ASCII minus: -0.2 mm)"),
 ])
 def test_bad_set_texts_are_one_line_naming_the_set(text, says):
     with pytest.raises(TwinInputError) as err:
