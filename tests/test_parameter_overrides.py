@@ -77,6 +77,9 @@ def test_a_table_is_replaced_by_an_inline_table_and_checked_like_the_file():
     ({"fc": {"preload_shift": "abc mm"}}, "fc.preload_shift", "is not a number and a unit"),
     ({"fc": {"preload_shift": "-0.2 parsec"}}, "fc.preload_shift", "unknown unit 'parsec'"),
     ({"fc": {"preload_shift": "nan mm"}}, "fc.preload_shift", "not finite"),
+    ({"fc": {"preload_shift": "-0.2mm"}}, "fc.preload_shift",
+     "'-0.2mm' has no space between the number and its unit"),
+    ({"fc": {"preload_shift": "\u22120.2 mm"}}, "fc.preload_shift", "a typographic minus"),
     ({"fc": {"mass": "-3 g"}}, "fc.mass", "value -3 g is not positive"),
     ({"fc": 3}, "fc", "unknown parameter 'fc'"),
     ({"fc": {"mass": {"value": 20, "unit": "g", "sorce": "typo"}}}, "fc.mass.sorce",
@@ -286,3 +289,41 @@ def test_a_machine_override_given_by_set_names_the_set(capsys, tmp_path):
     assert rc == 2 and len(err.splitlines()) == 1
     assert "--set machine.overrides.cylinders.boom.bore=50 mm: " in err
     assert "rod 60 mm is not thinner than the bore 50 mm" in err
+
+
+def test_a_stroke_override_that_leaves_out_a_planned_length_is_blamed_for_it(capsys,
+                                                                              tmp_path):
+    """A short boom stroke was reported as an error of operator.via[1].boom_mm, a field
+    nobody changed: the override is the cause (the point is named as what it leaves out)."""
+    rc = main(["run", str(bundled_path("scenarios", "dig-clay-1500rpm.toml")), "--set",
+               "machine.overrides.cylinders.boom.stroke=300 mm", "-o", str(tmp_path / "r.mcap")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1
+    assert "--set machine.overrides.cylinders.boom.stroke=300 mm: " in err
+    assert "leaves the boom cylinder 1280-1580 mm long, and operator.via[1] needs 1871 mm" in err
+    assert not (tmp_path / "r.mcap").exists()
+
+
+def test_a_min_length_override_in_the_scenario_is_blamed_for_the_initial_pose():
+    from twin.cosim import TwinModel  # noqa: PLC0415
+
+    sc = _table_with("machine", {"overrides": {"cylinders": {"boom": {"min_length": "2 m"}}}})
+    with pytest.raises(TwinInputError) as err:
+        TwinModel.from_scenario(sc, str(TABLE), compile=False)
+    assert (err.value.file, err.value.field) == (
+        str(TABLE), "machine.overrides.cylinders.boom.min_length")
+    assert "and initial needs 1900 mm" in err.value.problem
+
+
+def test_a_value_far_out_of_range_is_refused_before_the_run(capsys, tmp_path):
+    """preload_shift = 1e30 mm had a lower bound and no upper one: the run diverged at t = 0
+    (exit 3). Refused now, naming the --set, the key and the range."""
+    rc = main(["run", str(TABLE), "--set", "circuit.pump_overrides.fc.preload_shift=1e30 mm",
+               "-o", str(tmp_path / "r.mcap")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1
+    assert err.endswith(
+        "--set circuit.pump_overrides.fc.preload_shift=1e30 mm: circuit.pump_overrides."
+        "fc.preload_shift: value 1e+30 mm is above the maximum (expected a value >= -50 mm "
+        "and <= 50 mm: a position along a spool's travel of a few mm)")
+    assert not (tmp_path / "r.mcap").exists()

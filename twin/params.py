@@ -18,6 +18,7 @@ naming the file, the key and what was expected.
 from __future__ import annotations
 
 import hashlib
+import re
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -37,6 +38,10 @@ class Spec:
     ``dim`` is a dimension of :mod:`twin.units` (``"pressure"``, ``"volume"``...). For a
     table, ``dim`` is the dimension of y and ``x_dim`` that of x. ``monotone`` is
     ``"increasing"`` (strict) or ``"nondecreasing"`` for y; x must always increase.
+    ``min``/``positive`` and ``max`` are the plausible range of the value (of y for a table),
+    ``why`` says in a line what bounds it: generous (a sweep ten times either way passes
+    where physics allows), they catch typos and unit slips (mm for m, 1e30), which otherwise
+    diverged at t = 0 instead of being refused.
     """
 
     dim: str
@@ -48,6 +53,18 @@ class Spec:
     monotone: str | None = None
     required: bool = True
     doc: str = ""
+    why: str = ""
+
+    def range_text(self, unit: str) -> str:
+        """The range in ``unit``: ``a value > 0 mm and <= 200 mm``."""
+        def fmt(v: float) -> str:
+            return f"{units.from_si(v, unit):g} {unit}"
+
+        low = f">= {fmt(self.min)}" if self.min is not None else (
+            f"> {fmt(0.0)}" if self.positive else "")
+        high = f"<= {fmt(self.max)}" if self.max is not None else ""
+        text = "a value " + " and ".join(b for b in (low, high) if b)
+        return f"{text}: {self.why}" if self.why else text
 
 
 @dataclass
@@ -150,15 +167,14 @@ def _check_range(val: np.ndarray, spec: Spec, name: str, file: str, unit: str) -
         return f"{units.from_si(v, unit):g} {unit}"
 
     if spec.positive and np.any(val <= 0):
-        bad = float(np.min(val))
-        raise TwinInputError(f"value {fmt(bad)} is not positive", file=file, field=name,
-                             expected="a value > 0")
-    if spec.min is not None and np.any(val < spec.min):
-        raise TwinInputError(f"value {fmt(float(np.min(val)))} is below the minimum",
-                             file=file, field=name, expected=f">= {fmt(spec.min)}")
-    if spec.max is not None and np.any(val > spec.max):
-        raise TwinInputError(f"value {fmt(float(np.max(val)))} is above the maximum",
-                             file=file, field=name, expected=f"<= {fmt(spec.max)}")
+        problem = f"value {fmt(float(np.min(val)))} is not positive"
+    elif spec.min is not None and np.any(val < spec.min):
+        problem = f"value {fmt(float(np.min(val)))} is below the minimum"
+    elif spec.max is not None and np.any(val > spec.max):
+        problem = f"value {fmt(float(np.max(val)))} is above the maximum"
+    else:
+        return
+    raise TwinInputError(problem, file=file, field=name, expected=spec.range_text(unit))
 
 
 def _only_numbers(raw: Any) -> bool:
@@ -298,6 +314,27 @@ def load_params(path: str | Path, schema: Mapping[str, Spec], name: str = "") ->
 
 #: how an override is written (see :func:`parse_overrides`)
 OVERRIDE_FORM = '"VALUE UNIT" such as "-0.2 mm", or { value = ..., unit = "..." }'
+_LEADING_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+
+
+def quantity_problem(text: str) -> tuple[str, str] | None:
+    """What is wrong with a ``"VALUE UNIT"`` text that does not read as one, as (problem,
+    expected); None if it is not one of the mistakes named here. A number glued to its unit
+    (``-0.2mm``) is refused, not split: units such as ``1/s`` and ``1`` begin with a digit,
+    so ``21/s`` could be 21 s^-1 or 2 of "1/s"; the space says where the number ends."""
+    number = text.strip().partition(" ")[0]
+    if number.startswith("\u2212"):  # copied from typeset text (the README's tables)
+        return (f"{text!r} starts with a typographic minus (U+2212)",
+                f"the ASCII minus: {'-' + text.strip()[1:]}")
+    if number.lower().lstrip("+-") in ("nan", "inf", "infinity"):
+        return (f"{text!r}: {number} is not finite",
+                "a finite number and its unit, such as -0.2 mm")
+    glued = _LEADING_NUMBER.match(number)
+    if glued and units.is_unit(number[glued.end():]):
+        spaced = f"{glued.group()} {number[glued.end():]}"
+        return (f"{text!r} has no space between the number and its unit",
+                f'"{spaced}": units such as 1/s begin with a digit, the space ends the number')
+    return None
 
 
 def parse_overrides(entries: Mapping[str, Any], schema: Mapping[str, Spec], *,
@@ -352,6 +389,9 @@ def _override_node(node: Any, spec: Spec, name: str, file: str, source: str
     if not isinstance(node, str):
         raise TwinInputError(f"{node!r} has no unit", file=file, field=name,
                              expected=OVERRIDE_FORM)
+    problem = quantity_problem(node)
+    if problem:
+        raise TwinInputError(problem[0], file=file, field=name, expected=problem[1])
     number, _, unit = node.strip().partition(" ")
     try:
         value = float(number)

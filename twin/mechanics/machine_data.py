@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -22,15 +22,20 @@ from twin.errors import TwinInputError
 from twin.params import Spec, parse_params, read_toml
 
 _TEXT = Spec("1", kind="text")
+#: plausible ranges (twin.params.Spec): generous, they catch unit slips such as mm for m
+_DIAMETER = {"positive": True, "max": 2.0, "why": "a cylinder of a construction machine"}
+_LENGTH = {"positive": True, "max": 20.0, "why": "a cylinder of a construction machine"}
+_DEAD_VOLUME = {"min": 0.0, "max": 0.05, "why": "oil left in a cylinder chamber (litres)"}
 _CYLINDER_FIELDS: dict[str, Spec] = {
     "barrel_frame": _TEXT,
     "rod_frame": _TEXT,
-    "bore": Spec("length", positive=True, doc="piston diameter"),
-    "rod": Spec("length", positive=True, doc="rod diameter"),
-    "stroke": Spec("length", positive=True),
-    "min_length": Spec("length", positive=True, doc="pin-to-pin length fully retracted"),
-    "dead_volume_head": Spec("volume", min=0.0, doc="head (cap) chamber at full retraction"),
-    "dead_volume_rod": Spec("volume", min=0.0, doc="rod chamber at full extension"),
+    "bore": Spec("length", **_DIAMETER, doc="piston diameter"),
+    "rod": Spec("length", **_DIAMETER, doc="rod diameter"),
+    "stroke": Spec("length", **_LENGTH),
+    "min_length": Spec("length", **_LENGTH, doc="pin-to-pin length fully retracted"),
+    "dead_volume_head": Spec("volume", **_DEAD_VOLUME,
+                             doc="head (cap) chamber at full retraction"),
+    "dead_volume_rod": Spec("volume", **_DEAD_VOLUME, doc="rod chamber at full extension"),
 }
 
 
@@ -80,6 +85,9 @@ class MachineData:
     cylinders: tuple[CylinderParams, ...]
     sources: Mapping[str, str]
     digest: str
+    #: key -> (file, field) of the override that set it (``load_machine_data``'s
+    #: ``values_at``): what an error a value causes is laid to
+    overridden: Mapping[str, tuple[str, str]] = field(default_factory=dict)
 
 
 def schema_for(cylinder_names: list[str]) -> dict[str, Spec]:
@@ -126,15 +134,15 @@ def load_machine_data(path: str | Path,
     if values:
         ps = ps.with_values(values)
     file = str(path)
+    overridden = {k: (values_at[0], f"{values_at[1]}.{k}") for k in values or {}} \
+        if values_at else {}
     cyls = []
     for name in names:
         g = ps.group(f"cylinders.{name}")
         if g["rod"] >= g["bore"]:
             key = next((f"cylinders.{name}.{k}" for k in ("rod", "bore")
-                        if f"cylinders.{name}.{k}" in (values or {})), None)
-            at_file, at_field = (values_at or (file, ""))
-            where = (at_file, f"{at_field}.{key}") if key and values_at else (
-                file, f"cylinders.{name}.rod")
+                        if f"cylinders.{name}.{k}" in overridden), None)
+            where = overridden[key] if key else (file, f"cylinders.{name}.rod")
             raise TwinInputError(f"rod {g['rod'] * 1e3:g} mm is not thinner than the bore "
                                  f"{g['bore'] * 1e3:g} mm", file=where[0], field=where[1],
                                  expected="rod < bore")
@@ -150,4 +158,5 @@ def load_machine_data(path: str | Path,
         passive_joints=passive,
         tip_frame=_text(ps, "frames.tip", file),
         swing_joint=_text(ps, "frames.swing_joint", file),
-        cylinders=tuple(cyls), sources=dict(ps.sources), digest=ps.digest())
+        cylinders=tuple(cyls), sources=dict(ps.sources), digest=ps.digest(),
+        overridden=overridden)
