@@ -122,12 +122,12 @@ def test_pump_leak_diameter_has_a_maximum(tmp_path):
 # -- every numeric parameter of the bundled files has a plausible range ----------------------
 
 def _bundled_schemas():
-    """(file name, schema) of every bundled parameter file (the swing drive's aside: its
-    schema, twin/hydraulics/motor.py, is not covered here yet)."""
+    """(file name, schema) of every bundled parameter file."""
     import tomllib
 
     from twin.fluid import OIL_SCHEMA
     from twin.hydraulics.cylinder import CYLINDER_SCHEMA
+    from twin.hydraulics.motor import SWING_DRIVE_SCHEMA
     from twin.hydraulics.pump import PUMP_SCHEMA
     from twin.hydraulics.valve import VALVE_SCHEMA
     from twin.mechanics.machine_data import machine_data_schema
@@ -141,6 +141,7 @@ def _bundled_schemas():
     return [(data_path("mvp60.toml"), PUMP_SCHEMA), (data_path("dpx100.toml"), VALVE_SCHEMA),
             (data_path("cylinders.toml"), CYLINDER_SCHEMA), (data_path("oil.toml"), OIL_SCHEMA),
             (data_path("engine.toml"), ENGINE_SCHEMA),
+            (data_path("swing_drive.toml"), SWING_DRIVE_SCHEMA),
             (data_path("soil_contact.toml"), CONTACT_SCHEMA),
             (data_path("soils.toml"), {f"{n}.{f}": spec for n in soils
                                        for f, spec in SOIL_FIELDS.items()}),

@@ -32,26 +32,38 @@ from typing import Any
 
 from twin.fluid import Oil
 from twin.hydraulics import components as comp
+from twin.hydraulics import ranges as r
 from twin.hydraulics.valve import laminar_leak, relief_flow
 from twin.params import ParamSet, Spec, load_params
 from twin.resources import data_path
 
+#: the slewing drive's own ranges (the hydraulic ones: twin.hydraulics.ranges)
+_SWING_TORQUE = {"min": 0.0, "max": 1e6,
+                 "why": "a friction torque at the swing joint (the 200 bar relief gives 21 kN m)"}
+_SWING_LINE = {"positive": True, "max": 0.05,
+               "why": "the oil between valve and motor (hoses, centre joint) is litres"}
+_SWING_SPEED = {"positive": True, "max": 10.0,
+                "why": "a swing rate (a mini excavator's top speed is ~1 rad/s)"}
+
 SWING_DRIVE_SCHEMA: dict[str, Spec] = {
-    "motor.displacement": Spec("displacement", positive=True, max=1e-3),
-    "motor.gear_ratio": Spec("1", positive=True, max=1000.0),
-    "motor.line_volume_a": Spec("volume", positive=True),
-    "motor.line_volume_b": Spec("volume", positive=True),
-    "motor.leakage_cross_flow": Spec("flow", min=0.0),
-    "motor.leakage_external_flow": Spec("flow", min=0.0),
-    "motor.leakage_dp": Spec("pressure", positive=True),
-    "friction.coulomb": Spec("torque", min=0.0),
-    "friction.static": Spec("torque", min=0.0),
-    "friction.stribeck_speed": Spec("angular_speed", positive=True),
-    "friction.viscous": Spec("rot_damping", min=0.0),
-    "friction.speed_rounding": Spec("angular_speed", positive=True),
-    "relief.setting": Spec("pressure", positive=True),
-    "relief.override": Spec("pressure", positive=True),
-    "relief.full_flow": Spec("flow", positive=True),
+    "motor.displacement": Spec("displacement", positive=True, max=1e-3,
+                               why="a swing motor of 6.3 l/r is ten times the largest made"),
+    "motor.gear_ratio": Spec("1", positive=True, max=2000.0,
+                             why="a slewing drive's planetary and pinion reduction is ~100-200"),
+    "motor.line_volume_a": Spec("volume", **_SWING_LINE),
+    "motor.line_volume_b": Spec("volume", **_SWING_LINE),
+    "motor.leakage_cross_flow": Spec("flow", **r.or_zero(r.FLOW)),
+    "motor.leakage_external_flow": Spec("flow", **r.or_zero(r.FLOW)),
+    "motor.leakage_dp": Spec("pressure", **r.PRESSURE),
+    "friction.coulomb": Spec("torque", **_SWING_TORQUE),
+    "friction.static": Spec("torque", **_SWING_TORQUE),
+    "friction.stribeck_speed": Spec("angular_speed", **_SWING_SPEED),
+    "friction.viscous": Spec("rot_damping", min=0.0, max=1e6,
+                             why="a viscous torque at the swing joint of N m per rad/s"),
+    "friction.speed_rounding": Spec("angular_speed", **_SWING_SPEED),
+    "relief.setting": Spec("pressure", **r.PRESSURE),
+    "relief.override": Spec("pressure", **r.PRESSURE),
+    "relief.full_flow": Spec("flow", **r.FLOW),
 }
 
 
