@@ -156,7 +156,7 @@ CAPPED = {"mvp60.toml": {"pump.swash_max", "pump.leak_diameter", "swash.hold_fac
                           "main_spool.spring_shear_modulus"},
           "oil.toml": {"oil.temperature", "oil.density", "oil.polytropic_index", "oil.p_atm"},
           "engine.toml": {"rated_speed", "droop", "anti_stall_start", "anti_stall_floor",
-                          "anti_stall_min"},
+                          "anti_stall_min", "fuel.indicated_efficiency"},
           "soil_contact.toml": {"bucket.hold_empty_tilt", "contact.heap_angle"},
           "soils.toml": {f"{n}.{f}" for n in ("loose_sand", "dense_sand", "gravel", "loam",
                                               "clay")

@@ -6,7 +6,9 @@ import pytest
 
 from twin.prime_mover import (
     PrimeMoverState,
+    fuel_power,
     governor_torque,
+    holding_torque,
     load_prime_mover,
     steady_speed,
     step,
@@ -62,3 +64,25 @@ def test_governor_torque_is_the_clipped_droop_line_nan_included():
                                 torque_limit(w, P)))
         assert governor_torque(w, w_set, P) == clipped
     assert math.isnan(governor_torque(math.nan, w_set, P))
+
+
+def _bsfc_g_kwh(torque_nm: float, rpm: float) -> float:
+    w = rpm * math.pi / 30
+    fuel_kg_s = fuel_power(torque_nm, w, P.fuel) / P.fuel.lower_heating_value_j_kg
+    return fuel_kg_s / (torque_nm * w) * 3.6e9
+
+
+def test_willans_fuel_by_hand_at_the_rated_point_and_half_load():
+    # engine.toml [fuel]: e = 0.42, T_loss = 30 N m, H_l = 42.8 MJ/kg. By hand, at 46 kW and
+    # 2350 r/min: T_e = 46 kW / 246.1 rad/s = 186.9 N m, fuel power (186.9 + 30) / 0.42 x
+    # 246.1 = 127.1 kW, 2.970 g/s, over 46 kW: 232.4 g/kWh (the 220-260 g/kWh of the class)
+    assert _bsfc_g_kwh(46e3 / (2350 * math.pi / 30), 2350) == pytest.approx(232.4, abs=0.05)
+    # half of that torque at 1500 r/min: (93.5 + 30) / 93.5 / 0.42 / 42.8 MJ/kg = 264.6 g/kWh
+    assert _bsfc_g_kwh(0.5 * 46e3 / (2350 * math.pi / 30), 1500) == pytest.approx(264.6, abs=0.05)
+
+
+def test_no_fuel_on_overrun_and_the_ideal_engine_holds_with_its_friction():
+    assert fuel_power(0.0, W1000, P.fuel) == 0.0
+    assert fuel_power(-50.0, W1000, P.fuel) == 0.0  # the pump motors the engine: fuel cut
+    # an ideal-speed engine delivers the pump's torque and its auxiliaries' (12 N m at speed)
+    assert holding_torque(100.0, W1000, P) == pytest.approx(112.0, abs=1e-9)

@@ -125,7 +125,8 @@ class TwinModel:
                  engine_speed: float, engine: pm.PrimeMoverParams | None,
                  operator: Any, q0: np.ndarray, soil: Any = None, terrain: Any = None,
                  contact_setup: Any = None, scenario: Scenario | None = None,
-                 scenario_file: str | None = None) -> None:
+                 scenario_file: str | None = None,
+                 fuel_engine: pm.PrimeMoverParams | None = None) -> None:
         self.machine = machine
         self.circuit = circuit
         self.settings = settings
@@ -138,6 +139,10 @@ class TwinModel:
         self.contact_setup = contact_setup
         self.scenario = scenario
         self.scenario_file = scenario_file
+        #: the engine file whose Willans line gives the fuel (the scenario's engine.params,
+        #: read for an ideal engine too: it burns the fuel of the torque it delivers)
+        self.fuel_engine = fuel_engine or engine or pm.load_prime_mover()
+        self.fuel = self.fuel_engine.fuel
         #: the cylinders' functions; ``sections`` adds the swing when the circuit drives it
         self.functions = tuple(machine.cylinder_names)
         self.swing_drive = SWING in circuit.motors
@@ -156,7 +161,7 @@ class TwinModel:
         # outputs the macro step reads by name, looked up once (not per step)
         self.i_power_input = self.out_index["power.input"]
         self.i_stored_other = self.out_index["power.stored_other"]
-        self.i_pump_torque = self.out_index["pump.torque"] if engine is not None else -1
+        self.i_pump_torque = self.out_index["pump.torque"]
         self.i_dp_margin = self.out_index["dp_margin"]
         self.loss_groups = tuple(sorted({loss_group(n) for n in self.loss_names}))
         self._group_of = np.array([self.loss_groups.index(loss_group(n))
@@ -207,14 +212,16 @@ class TwinModel:
         settings = CosimSettings(dt=sc.run.macro_step_ms * 1e-3, duration=sc.run.duration_s,
                                  log_rate_hz=sc.run.log_rate_hz,
                                  max_pressure=sc.run.divergence_pressure_bar * 1e5)
-        engine = _scenario_engine(sc, scenario_file, base)
+        engine_file = _scenario_engine_file(sc, scenario_file, base)
+        engine = engine_file if sc.engine.model == "diesel" else None
         plan = _memo(parts, _plan_key(sc, base), lambda: operator_plan(machine, sc, scenario_file))
         operator = make_operator(machine, circuit, sc, scenario_file, plan=plan)
         q0 = initial_pose(machine, sc, scenario_file, plan)
         soil, terrain, setup = make_soil(sc, scenario_file)
         return cls(machine, circuit, settings, engine_speed=sc.engine.speed_rpm * RPM,
                    engine=engine, operator=operator, q0=q0, soil=soil, terrain=terrain,
-                   contact_setup=setup, scenario=sc, scenario_file=scenario_file)
+                   contact_setup=setup, scenario=sc, scenario_file=scenario_file,
+                   fuel_engine=engine_file)
 
     def outputs(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Circuit outputs y(x, u), a new array. Through the compiled function's own input
@@ -264,8 +271,8 @@ def check_scenario(sc: Scenario, scenario_file: str | None = None,
     machine = _scenario_machine(sc, scenario_file, base, parts)
     _memo(parts, ("circuit files", _circuit_key(sc, base)),
           lambda: _circuit_parameters(sc, scenario_file, base))
-    _memo(parts, ("engine", sc.engine.model, _file_key(named_file(sc.engine.params, base))),
-          lambda: _scenario_engine(sc, scenario_file, base))
+    _memo(parts, ("engine", _file_key(named_file(sc.engine.params, base))),
+          lambda: _scenario_engine_file(sc, scenario_file, base))
     plan = _memo(parts, _plan_key(sc, base), lambda: operator_plan(machine, sc, scenario_file))
     _memo(parts, ("pose", *_plan_key(sc, base), sc.initial.model_dump_json()),
           lambda: initial_pose(machine, sc, scenario_file, plan))
@@ -390,10 +397,9 @@ def _circuit_parameters(sc: Scenario, scenario_file: str | None, base: Path) -> 
         _swing_drives(sc, base, overrides)
 
 
-def _scenario_engine(sc: Scenario, scenario_file: str | None,
-                     base: Path) -> pm.PrimeMoverParams | None:
-    if sc.engine.model != "diesel":
-        return None
+def _scenario_engine_file(sc: Scenario, scenario_file: str | None,
+                          base: Path) -> pm.PrimeMoverParams:
+    """The scenario's engine file: the diesel's dynamics, and every run's fuel."""
     params = named_file(sc.engine.params, base)
     with _named_by(scenario_file, {"engine.params": params}):
         return pm.load_prime_mover(params)
@@ -762,6 +768,8 @@ class EnergyAccount:
     hyd_stored_other: float = 0.0
     cylinders: float = 0.0
     soil: float = 0.0
+    #: chemical energy of the fuel burnt (J, Willans line: twin.prime_mover.fuel_power)
+    fuel: float = 0.0
     losses: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
@@ -897,12 +905,15 @@ def step(model: TwinModel, s: TwinState) -> TwinState:
     e.losses += half_dt * (y0[model.loss_idx] + y[model.loss_idx])
     e.hyd_stored_other += half_dt * (y0[io] + y[io])
     e.soil += soil_power * dt
+    torque = y[model.i_pump_torque]
     if model.engine is not None:
-        torque = y[model.i_pump_torque]
-        s.omega, _ = pm.step(s.omega, model.engine_speed, torque, dt, model.engine)
+        s.omega, t_engine = pm.step(s.omega, model.engine_speed, torque, dt, model.engine)
         if s.omega.omega_rad_s < 0.2 * model.engine_speed:
             raise SimulationDiverged(f"engine stalled at t = {s.t:.3f} s (pump torque "
                                      f"{torque:.0f} N m above the engine's limit)")
+    else:
+        t_engine = pm.holding_torque(torque, s.omega.omega_rad_s, model.fuel_engine)
+    e.fuel += dt * pm.fuel_power(t_engine, s.omega.omega_rad_s, model.fuel)
     _check_diverged(model, s.t, x, y, mech, s.omega.omega_rad_s)
     # t from the step count, not by summing dt: the sum drifts (2500 x 1 ms = 2.4999999999998 s)
     # and a table's step at 2.5 s would then be applied one macro step late
@@ -1078,7 +1089,31 @@ class _Stats:
             "realtime_factor": s.t / wall if wall > 0 else float("inf"),
         }
         figures |= {f"p_peak_{k.replace('.', '_')}_bar": v / 1e5 for k, v in self.peaks.items()}
+        figures |= fuel_figures(model.fuel, e.fuel, e.shaft, s.t, cycle, self.fill_max_m3,
+                                self.fill_max_kg)
         return RunSummary(figures, groups, status)
+
+
+def fuel_figures(fuel: pm.FuelParams, e_fuel: float, e_shaft: float, t_end: float,
+                 cycle_time: float, fill_m3: float, fill_kg: float) -> dict[str, float]:
+    """The summary's fuel and productivity figures from the fuel's chemical energy
+    ``e_fuel`` and the pump shaft work ``e_shaft`` (J) over ``t_end`` (s): fuel burnt, its
+    mean rate, fuel per kWh into the pump shaft, and with a bucket fill the productivity
+    (fill per cycle time) and the fuel per tonne moved. NaN where undefined."""
+    nan = float("nan")
+    kg = e_fuel / fuel.lower_heating_value_j_kg
+    litres = kg / fuel.density_kg_m3 * 1e3
+    out = {
+        "e_fuel_kj": e_fuel / 1e3,
+        "fuel_g": kg * 1e3,
+        "fuel_l": litres,
+        "fuel_rate_l_h": litres / t_end * 3600.0 if t_end > 0 else nan,
+        "fuel_per_shaft_kwh_g": kg * 1e3 / (e_shaft / 3.6e6) if e_shaft > 0 else nan,
+    }
+    if fill_kg > 0 and cycle_time > 0:
+        out["productivity_m3_h"] = fill_m3 / cycle_time * 3600.0
+        out["fuel_per_t_g"] = kg * 1e3 / (fill_kg / 1e3)
+    return out
 
 
 # ============================================================================================

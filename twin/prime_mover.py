@@ -17,6 +17,18 @@ Model (one state, shaft speed ω, rad/s)::
 
 so that at no load the engine runs at ω_set (1 + δ/2) − T_f/K_g ≈ ω_set and drops by
 δ ω_set over the rated torque.
+
+Fuel (:func:`fuel_power`), a Willans line (Guzzella & Onder, *Introduction to Modeling and
+Control of Internal Combustion Engine Systems*, 2nd ed. 2010, §2.3: brake power linear in
+fuel power above the engine's own losses)::
+
+    P_fuel = (T_e + T_loss) ω / e        while T_e > 0, else 0 (the governor cuts the fuel)
+    m_fuel' = P_fuel / H_l
+
+with T_e the engine torque above (pump, auxiliaries T_f and flywheel), T_loss the engine's
+internal friction and pumping losses, e the indicated efficiency and H_l the fuel's lower
+heating value (``[fuel]`` in the engine file). An ideal-speed run burns the fuel of the
+torque that holds its speed, T_pump + T_f (:func:`holding_torque`).
 """
 
 from __future__ import annotations
@@ -44,7 +56,24 @@ SCHEMA = {
     "anti_stall_start": Spec("1", positive=True, max=1.0, why=_FRACTION),
     "anti_stall_floor": Spec("1", positive=True, max=1.0, why=_FRACTION),
     "anti_stall_min": Spec("1", min=0.0, max=1.0, why="a fraction of the spool openings"),
+    "fuel.indicated_efficiency": Spec("1", positive=True, max=1.0,
+                                      why="an efficiency (a diesel's is ~0.4)"),
+    "fuel.loss_torque": Spec("torque", min=0.0, max=1e4, why=_TORQUE),
+    "fuel.lower_heating_value": Spec("specific_energy", positive=True, max=5e8,
+                                     why="ten times a hydrocarbon fuel's ~43 MJ/kg"),
+    "fuel.density": Spec("density", positive=True, max=1e4,
+                         why="ten times a liquid fuel's 700-900 kg/m3"),
 }
+
+
+@dataclass(frozen=True)
+class FuelParams:
+    """The engine's Willans line and its fuel (module docstring), SI."""
+
+    indicated_efficiency: float  # e, fuel power to indicated work
+    loss_torque_nm: float  # T_loss: internal friction and pumping losses at the crank
+    lower_heating_value_j_kg: float  # H_l
+    density_kg_m3: float
 
 
 @dataclass(frozen=True)
@@ -59,6 +88,7 @@ class PrimeMoverParams:
     anti_stall_floor: float = 0.75
     anti_stall_min: float = 0.2
     params: ParamSet | None = None
+    fuel: FuelParams | None = None
 
     @property
     def rated_torque_nm(self) -> float:
@@ -71,10 +101,12 @@ def load_prime_mover(path: str | Path | None = None) -> PrimeMoverParams:
         from twin.errors import TwinInputError  # noqa: PLC0415
         raise TwinInputError("anti_stall_floor must be below anti_stall_start", file=ps.file,
                              field="anti_stall_floor", expected="< anti_stall_start")
+    fuel = FuelParams(ps["fuel.indicated_efficiency"], ps["fuel.loss_torque"],
+                      ps["fuel.lower_heating_value"], ps["fuel.density"])
     return PrimeMoverParams(ps["rated_power"], ps["rated_speed"], ps["peak_torque"],
                             ps["droop"], ps["inertia"], ps["friction_torque"],
                             ps["anti_stall_start"], ps["anti_stall_floor"],
-                            ps["anti_stall_min"], ps)
+                            ps["anti_stall_min"], ps, fuel)
 
 
 def torque_limit(omega: float, p: PrimeMoverParams) -> float:
@@ -108,7 +140,7 @@ def step(state: PrimeMoverState, omega_set: float, load_torque_nm: float, dt: fl
     omega = state.omega_rad_s
     gain = p.rated_torque_nm / (p.droop * omega_set)
     t_engine = governor_torque(omega, omega_set, p)
-    friction = p.friction_torque_nm * np.tanh(omega / 5.0)
+    friction = friction_torque(omega, p)
     limited = t_engine <= 0.0 or t_engine >= torque_limit(omega, p) - 1e-12
     accel_gain = 0.0 if limited else gain
     d_omega = dt * (t_engine - load_torque_nm - friction) / (p.inertia_kgm2 + dt * accel_gain)
@@ -117,6 +149,26 @@ def step(state: PrimeMoverState, omega_set: float, load_torque_nm: float, dt: fl
     new = PrimeMoverState(new_omega, state.work_j + (t_engine - friction) * mid * dt,
                           state.friction_j + friction * mid * dt)
     return new, t_engine
+
+
+def friction_torque(omega: float, p: PrimeMoverParams) -> float:
+    """T_f: the auxiliaries and motoring friction the engine turns (N m), smoothed through
+    zero speed."""
+    return p.friction_torque_nm * np.tanh(omega / 5.0)
+
+
+def holding_torque(load_torque_nm: float, omega: float, p: PrimeMoverParams) -> float:
+    """The engine torque T_e that holds the shaft at ``omega`` against the load (N m): what
+    an ideal-speed engine delivers, T_pump + T_f."""
+    return load_torque_nm + friction_torque(omega, p)
+
+
+def fuel_power(engine_torque_nm: float, omega: float, fuel: FuelParams) -> float:
+    """Willans line (module docstring): the fuel's chemical power (W) an engine at
+    ``omega`` (rad/s) burns to deliver ``engine_torque_nm`` (T_e, N m); 0 on overrun."""
+    if engine_torque_nm <= 0.0:
+        return 0.0
+    return (engine_torque_nm + fuel.loss_torque_nm) * omega / fuel.indicated_efficiency
 
 
 def anti_stall_factor(omega: float, omega_set: float, p: PrimeMoverParams) -> float:

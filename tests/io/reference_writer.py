@@ -263,7 +263,7 @@ class ReferenceRecorder:
         if self._t_prev is not None:
             self.e_cylinders += 0.5 * (p_work + self._p_work_prev) * (s.t - self._t_prev)
         self._t_prev, self._p_work_prev = s.t, p_work
-        self.writer.write(tp.ENERGY, s.t, (e.shaft, self.e_cylinders, e.soil, *groups))
+        self.writer.write(tp.ENERGY, s.t, (e.shaft, self.e_cylinders, e.soil, e.fuel, *groups))
 
     def _transforms(self, q: Any) -> list[tuple[str, str, Any, Any]]:
         model, data = self.model.machine.model, self._pdata

@@ -252,6 +252,8 @@ def _energy_figures(energy: TimeSeries) -> dict[str, float | None]:
            "e_soil_kj": over_log("e_soil_j")}
     if "e_swing_j" in energy:  # runs with the swing drive
         out["e_swing_kj"] = over_log("e_swing_j")
+    if "e_fuel_j" in energy:  # logs from before the fuel was logged have none
+        out["e_fuel_kj"] = over_log("e_fuel_j")
     losses = {f"e_loss_{g}_kj": over_log(f"e_loss_{g}_j") for g in loss_groups(energy)}
     known = [v for v in losses.values() if v is not None]
     return out | losses | {"e_losses_kj": sum(known) if known else None}

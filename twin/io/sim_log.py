@@ -309,7 +309,7 @@ class RunRecorder:
     def _energy(self, s: Any) -> None:
         """Energy topic values (J): shaft, cylinder work (trapezoidal integral of the rod
         power), the swing drive's work (the same, of its shaft power) with the drive, soil,
-        then the losses summed per group."""
+        fuel, then the losses summed per group."""
         e = s.energy
         p_work = 0  # summed left to right from 0, as sum() did (not math.fsum)
         for power in s.y[self._out_work].tolist():
@@ -318,13 +318,13 @@ class RunRecorder:
             self.e_cylinders += 0.5 * (p_work + self._p_work_prev) * (s.t - self._t_prev)
         row = self._energy_view
         if self._out_swing < 0:
-            row[:3] = e.shaft, self.e_cylinders, e.soil
+            row[:4] = e.shaft, self.e_cylinders, e.soil, e.fuel
         else:
             p_swing = float(s.y[self._out_swing])
             if self._t_prev is not None:
                 self.e_swing += 0.5 * (p_swing + self._p_swing_prev) * (s.t - self._t_prev)
             self._p_swing_prev = p_swing
-            row[:4] = e.shaft, self.e_cylinders, self.e_swing, e.soil
+            row[:5] = e.shaft, self.e_cylinders, self.e_swing, e.soil, e.fuel
         self._t_prev, self._p_work_prev = s.t, p_work
         # per-group sums, added in loss order like np.add.at (to the bit), ~1 us cheaper
         row[-len(self.model.loss_groups):] = np.bincount(

@@ -139,14 +139,16 @@ def operator_topic(sections: Sequence[str]) -> TopicSpec:
 
 def energy_topic(losses: Sequence[str], swing_drive: bool = False) -> TopicSpec:
     """Energy since the start: shaft input, hydraulic work on the cylinders (and, with the
-    swing drive, the drive's work on the swing joint), soil work and one loss accumulator
-    per named loss (e.g. ``"pump"``, ``"compensator_boom"``)."""
+    swing drive, the drive's work on the swing joint), soil work, the fuel burnt and one
+    loss accumulator per named loss (e.g. ``"pump"``, ``"compensator_boom"``)."""
     fields = [Field("e_shaft_j", "J", "mechanical energy into the pump shaft"),
               Field("e_cylinders_j", "J", "hydraulic work delivered to the cylinders")]
     if swing_drive:
         fields.append(Field("e_swing_j", "J", "work of the swing drive on the swing joint "
                                               "(motor shaft work less friction)"))
     fields.append(Field("e_soil_j", "J", "work done on the soil"))
+    fields.append(Field("e_fuel_j", "J", "chemical energy of the fuel burnt (lower heating "
+                                         "value; the engine file's Willans line)"))
     fields += [Field(f"e_loss_{n}_j", "J", f"energy lost in {n.replace('_', ' ')}")
                for n in losses]
     return TopicSpec("twin.EnergyState", fields, doc="energy and loss accumulators")

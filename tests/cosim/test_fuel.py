@@ -1,0 +1,70 @@
+"""Fuel of a run (Willans line, twin/prime_mover.py): the summary's figures against the
+energy the run's shaft took, for an ideal-speed engine and for the diesel, and the log's
+/energy e_fuel_j against the summary."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from twin import prime_mover as pm
+from twin.cosim import TwinModel, fuel_figures, simulate
+from twin.io.reader import RunLog
+from twin.io.sim_log import RunRecorder
+from twin.resources import bundled_path
+from twin.scenario import load_scenario
+
+TABLE = bundled_path("scenarios", "table-7-10-duty-cycle.toml")
+DURATION_S = 3.0  # s: the boom and the arm move from ~1.5 s (6 kJ into the shaft by 3 s)
+
+
+def _model(engine_model: str) -> TwinModel:
+    sc = load_scenario(TABLE)
+    sc = sc.model_copy(update={"engine": sc.engine.model_copy(update={"model": engine_model})})
+    return TwinModel.from_scenario(sc, str(TABLE), compile=False)
+
+
+def test_an_ideal_engine_burns_the_fuel_of_its_shaft_work_and_its_losses(tmp_path):
+    # ideal speed: T_e = T_pump + T_f at a constant omega, so by hand the fuel's energy is
+    # (shaft work + (T_f + T_loss) omega t) / e, to the trapezoid-vs-end-point sampling
+    # of the shaft power (the shaft work is a trapezoid, the fuel uses each step's end)
+    model = _model("ideal")
+    log = tmp_path / "run.mcap"
+    rec = RunRecorder(log, model)
+    state, summary = simulate(model, on_sample=rec, duration=DURATION_S)
+    rec.close()
+    f = summary.figures
+    fuel, w = model.fuel, model.engine_speed
+    t_offset = pm.friction_torque(w, model.fuel_engine) + fuel.loss_torque_nm
+    by_hand = (f["e_engine_kj"] * 1e3 + t_offset * w * state.t) / fuel.indicated_efficiency
+    assert f["e_fuel_kj"] * 1e3 == pytest.approx(by_hand, rel=1e-3)  # measured 9e-5
+    assert f["fuel_g"] == pytest.approx(f["e_fuel_kj"] * 1e6 / fuel.lower_heating_value_j_kg,
+                                        rel=1e-12)
+    assert f["fuel_l"] == pytest.approx(f["fuel_g"] / 835.0, rel=1e-12)  # EN 590, kg/m3
+    assert f["fuel_rate_l_h"] == pytest.approx(f["fuel_l"] / state.t * 3600, rel=1e-12)
+    energy = RunLog.open(log).channels("/energy")
+    assert energy["e_fuel_j"][-1] == pytest.approx(f["e_fuel_kj"] * 1e3, rel=1e-12)
+    assert np.all(np.diff(energy["e_fuel_j"]) >= 0)  # fuel is only ever burnt
+
+
+def test_the_diesel_burns_more_than_its_shaft_work_over_its_efficiency():
+    f = simulate(_model("diesel"), duration=DURATION_S)[1].figures
+    fuel = pm.load_prime_mover().fuel
+    assert f["e_fuel_kj"] > f["e_engine_kj"] / fuel.indicated_efficiency
+    # and no more than all of it at the full-load torque: a sanity bracket
+    w = 1000 * math.pi / 30 * 1.05
+    t_max = pm.load_prime_mover().peak_torque_nm + fuel.loss_torque_nm
+    assert f["e_fuel_kj"] * 1e3 < t_max * w * DURATION_S / fuel.indicated_efficiency
+
+
+def test_productivity_and_fuel_per_tonne_need_a_fill():
+    fuel = pm.load_prime_mover().fuel
+    empty = fuel_figures(fuel, 1e6, 3.6e5, 10.0, 9.0, 0.0, 0.0)
+    assert "productivity_m3_h" not in empty and "fuel_per_t_g" not in empty
+    # 1 MJ of fuel is 23.36 g; 0.1 kWh into the shaft: 233.6 g/kWh
+    assert empty["fuel_per_shaft_kwh_g"] == pytest.approx(1e6 / 42.8e6 * 1e3 / 0.1, rel=1e-12)
+    full = fuel_figures(fuel, 1e6, 3.6e5, 20.0, 18.0, 0.25, 450.0)
+    assert full["productivity_m3_h"] == pytest.approx(0.25 / 18.0 * 3600, rel=1e-12)  # 50 m3/h
+    assert full["fuel_per_t_g"] == pytest.approx(1e6 / 42.8e6 * 1e3 / 0.45, rel=1e-12)
