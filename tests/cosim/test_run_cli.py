@@ -86,11 +86,32 @@ def test_a_diverging_run_stops_with_a_message_and_keeps_its_log(tmp_path, capsys
     assert not list(tmp_path.glob("*.part"))
 
 
-def test_a_state_running_away_is_one_line_without_numpy_warnings(capsys):
-    """A spring preload far out of range drives the state to overflow at once: numpy's
-    overflow RuntimeWarning printed two lines from the core before the one-line message."""
-    argv = ["run", str(DIG), "--no-log", "--set", "run.duration_s=0.05", "--set",
-            "circuit.pump_overrides.fc.preload_shift=1e30 mm"]
+def test_a_state_running_away_is_one_line_without_numpy_warnings(capsys, monkeypatch):
+    """A state that runs away overflows numpy on its way to the divergence check: numpy's
+    overflow RuntimeWarning printed two lines from the core before the one-line message.
+    (A 1e30 mm spring preload did this; it is refused as out of range now, so the circuit's
+    step is made to run away here.)"""
+    from twin import cosim  # noqa: PLC0415
+    from twin.hydraulics.circuit import FixedStepIntegrator  # noqa: PLC0415
+
+    real_step, real_initial, calls = FixedStepIntegrator.step, cosim.initial_state, []
+
+    def initial_state(model):
+        s = real_initial(model)  # its settling steps are not the run's
+        calls.append(0)
+        return s
+
+    def step(self, x, u):
+        out = real_step(self, x, u)
+        if calls:
+            calls.append(1)
+            if len(calls) > 3:  # the third step of the run runs away: x @ x overflows
+                return out * 1e200
+        return out
+
+    monkeypatch.setattr(cosim, "initial_state", initial_state)
+    monkeypatch.setattr(FixedStepIntegrator, "step", step)
+    argv = ["run", str(DIG), "--no-log", "--set", "run.duration_s=0.05"]
     with warnings.catch_warnings():  # a warning would have been printed: make it fail
         warnings.simplefilter("error", RuntimeWarning)
         assert main(argv) == 3
