@@ -445,6 +445,26 @@ def port_channel(function: str, side: str) -> str:
     return f"p_{function}_{side}"
 
 
+def _unused_channel_notes(log: FieldLog, functions: Sequence[str]) -> list[str]:
+    """Why channels that could drive a replay of ``functions`` do not: pilots without a
+    valid value or of no replayed section, swing motor pressures without a swing pilot."""
+    notes = []
+    empty = [p for p in log.pilots if not _usable(log, p)]
+    if empty:
+        notes.append(f"pilot channels without a valid value ignored: {', '.join(empty)}")
+    ignored = [p for p in log.pilots if p not in empty
+               and not any(p.startswith(f"pilot_{f}_") for f in functions)]
+    if ignored:
+        notes.append(f"pilot channels of no modelled function ignored: {', '.join(ignored)}")
+    swing_ports = [port_channel(ci.SWING, s) for s in ("ext", "ret")]
+    measured = [p for p in swing_ports if _usable(log, p)]
+    if measured and ci.SWING not in functions:  # a swing pilot the logger or mapping lacks
+        notes.append(f"the swing is not driven: the log has swing motor pressures "
+                     f"({', '.join(measured)}) but no swing pilot with values "
+                     f"(pilot_{ci.SWING}_a/_b)")
+    return notes
+
+
 def inputs_from_field(log: FieldLog, *, dt: float = REPLAY_DT,
                       functions: Sequence[str] | None = None,
                       engine_rpm: float | None = None) -> ReplayInputs:
@@ -462,15 +482,13 @@ def inputs_from_field(log: FieldLog, *, dt: float = REPLAY_DT,
         if a or b:
             pilots[f] = (a, b)
     if not pilots:
-        present = ", ".join(log.pilots) or "none"
+        present = ", ".join(p for p in log.pilots if _usable(log, p)) or "none"
         raise TwinInputError(f"no pilot pressure channel to drive the valve (pilot channels "
                              f"with values: {present})", file=log.source,
                              field="pilot_<function>_<a|b>",
                              expected="a column such as pilot_bucket_a_bar for boom, arm, "
                                       "bucket or swing")
-    ignored = [p for p in log.pilots if not any(p.startswith(f"pilot_{f}_") for f in functions)]
-    if ignored:
-        notes.append(f"pilot channels of no modelled function ignored: {', '.join(ignored)}")
+    notes += _unused_channel_notes(log, functions)
     ports: dict[tuple[str, str], Callable | None] = {}
     fallback = []
     for f in functions:

@@ -13,6 +13,7 @@ import pytest
 from twin import replay as rp
 from twin.cli import main
 from twin.cosim import TwinModel, simulate
+from twin.errors import TwinInputError
 from twin.hydraulics.circuit import SWING
 from twin.io.field import read_field_log
 from twin.io.reader import RunLog
@@ -120,3 +121,45 @@ def test_twin_replay_of_a_swing_log_from_the_command_line(swing_log, tmp_path, m
     topics = RunLog.open(out).topics
     assert "/valve/swing" in topics
     assert "p_pilot_swing_a_pa" in topics["/operator"].names
+
+
+def _csv(tmp_path, columns: dict) -> object:
+    """A short field log (CSV, 10 ms rows) of the given columns, read back; "" is empty."""
+    path = tmp_path / "field.csv"
+    names = ["time_s", "engine_speed_rpm", *columns]
+    rows = [[f"{0.01 * i:g}", f"{1500 + i}", *(c[i] for c in columns.values())]
+            for i in range(5)]
+    path.write_text("\n".join(",".join(r) for r in [names, *rows]) + "\n")
+    return read_field_log(path)
+
+
+def test_a_swing_pilot_without_values_is_named_as_such(tmp_path):
+    # it was "pilot channels of no modelled function ignored": the swing is one
+    log = _csv(tmp_path, {"pilot_boom_a_bar": ["0", "1", "2", "1", "0"],
+                          "pilot_swing_a_bar": [""] * 5, "pilot_swing_b_bar": [""] * 5})
+    inputs = rp.inputs_from_field(log)
+    assert inputs.functions == FUNCTIONS
+    assert inputs.notes[0] == ("pilot channels without a valid value ignored: pilot_swing_a, "
+                               "pilot_swing_b")
+    assert not any("no modelled function" in n for n in inputs.notes)
+
+
+def test_no_usable_pilot_lists_only_the_pilots_with_values(tmp_path):
+    log = _csv(tmp_path, {"pilot_swing_a_bar": [""] * 5})
+    with pytest.raises(TwinInputError) as err:
+        rp.inputs_from_field(log)
+    assert "(pilot channels with values: none)" in str(err.value)
+
+
+def test_swing_pressures_without_a_swing_pilot_say_the_swing_is_not_driven(tmp_path):
+    # p_swing_a/_b were left out without a word: a logger (or mapping) that lacks the swing
+    # pilot replays a machine whose swing did not move
+    ramp = ["0", "1", "2", "1", "0"]
+    log = _csv(tmp_path, {"pilot_boom_a_bar": ramp, "p_swing_a_bar": ["5", "80", "120", "60",
+                                                                       "5"]})
+    inputs = rp.inputs_from_field(log)
+    assert inputs.functions == FUNCTIONS
+    assert ("the swing is not driven: the log has swing motor pressures (p_swing_a) but no "
+            "swing pilot with values (pilot_swing_a/_b)") in inputs.notes
+    with_pilot = _csv(tmp_path, {"pilot_swing_a_bar": ramp, "p_swing_a_bar": ramp})
+    assert not any("not driven" in n for n in rp.inputs_from_field(with_pilot).notes)
