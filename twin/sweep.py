@@ -52,6 +52,9 @@ _BARE_WORD = re.compile(r"^[^\W\d][\w\-]*$")
 #: a number with its unit, as a parameter override takes it (``fc.preload_shift=-0.2 mm``);
 #: any unit text (``17 °``, ``40 °C``, ``2 1/s``): the override names a unit it does not know
 _QUANTITY = re.compile(r"^[-+]?[0-9.]+(?:[eE][-+]?[0-9]+)?\s+[^\s,\"'\[\]{}=#][^\s,]*$")
+#: a parameter file a scenario field names (``circuit.swing_drive=my_drive.toml``,
+#: ``../sets/mvp60.toml``): a path without spaces or quotes that ends in .toml
+_TOML_FILE = re.compile(r"^[\w\-./~]+\.toml$")
 
 
 @dataclass(frozen=True)
@@ -132,13 +135,18 @@ def _split_values(rhs: str, where: str) -> list[str]:
     return values
 
 
+def _bare_string(text: str) -> bool:
+    """Whether ``text`` is a string without quotes: a bare word, a quantity, a .toml file."""
+    return any(p.match(text) for p in (_BARE_WORD, _QUANTITY, _TOML_FILE))
+
+
 def _scalar(text: str, where: str) -> Any:
-    """A TOML scalar (number, quoted string, boolean); a bare word such as clay, or a number
-    with a unit such as -0.2 mm, is a string."""
+    """A TOML scalar (number, quoted string, boolean); a bare word such as clay, a number
+    with a unit such as -0.2 mm, or a file name such as my_drive.toml, is a string."""
     try:
         value = tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
-        if _BARE_WORD.match(text) or _QUANTITY.match(text):
+        if _bare_string(text):
             return text
         problem, expected = quantity_problem(text) or (f"cannot read the value {text!r}",
                                                        "a number or a string")
@@ -476,8 +484,7 @@ def _typed(value: Any) -> str:
     (clay, -0.33 mm; not "clay"), else TOML; so that the API and the command line record
     one run alike."""
     value = _plain(value)
-    if isinstance(value, str) and (_BARE_WORD.match(value) or _QUANTITY.match(value)) \
-            and _scalar(value, "") == value:
+    if isinstance(value, str) and _bare_string(value) and _scalar(value, "") == value:
         return value
     return _toml(value)
 

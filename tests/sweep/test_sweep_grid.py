@@ -3,7 +3,15 @@
 import pytest
 
 from twin.errors import TwinInputError
-from twin.sweep import MAX_CASES, Axis, expand, log_name, parse_axis, with_values
+from twin.sweep import (
+    MAX_CASES,
+    Axis,
+    expand,
+    log_name,
+    override_texts,
+    parse_axis,
+    with_values,
+)
 
 
 def test_values_are_toml_scalars_and_a_bare_word_is_a_string():
@@ -20,6 +28,15 @@ def test_a_number_with_any_unit_is_a_quantity_for_the_override_to_check():
     ``-0.2 µm``, whose problem is the unit (the override says so)."""
     axis = parse_axis("circuit.pump_overrides.pump.swash_max=17 °,40 °C,-0.2 µm,2 1/s")
     assert axis.values == ("17 °", "40 °C", "-0.2 µm", "2 1/s")
+
+
+def test_a_parameter_file_name_is_a_string_without_quotes():
+    """``--set circuit.swing_drive=my_drive.toml`` was "cannot read the value" (the dot): a
+    file a scenario field names needed TOML quotes on the command line."""
+    axis = parse_axis("circuit.swing_drive=my_drive.toml,../sets/swing-2.toml,bundled")
+    assert axis.values == ("my_drive.toml", "../sets/swing-2.toml", "bundled")
+    assert override_texts({"circuit.pump": "sets/mvp60.toml"}) == {
+        "circuit.pump": "sets/mvp60.toml"}
 
 
 @pytest.mark.parametrize("text,says", [
