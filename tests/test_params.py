@@ -200,3 +200,17 @@ def test_a_value_outside_its_range_names_the_range_and_why(tmp_path):
     assert err.value.one_line() == (
         f"{path}: fc.preload_shift: value 1e+30 mm is above the maximum (expected a value "
         ">= -50 mm and <= 50 mm: a position along a spool's travel of a few mm)")
+
+
+def test_a_ratio_out_of_range_reads_without_a_stray_unit():
+    """A ratio (unit "1") out of range read "value 1e+09 1 is above the maximum (expected a
+    value > 0 1 and <= 2000 1: ...)"."""
+    from twin.hydraulics.motor import SWING_DRIVE_SCHEMA
+    from twin.params import parse_overrides
+
+    with pytest.raises(TwinInputError) as err:
+        parse_overrides({"motor.gear_ratio": "1e9"}, SWING_DRIVE_SCHEMA, file="s.toml",
+                        field="circuit.swing_overrides")
+    assert err.value.one_line().startswith(
+        "s.toml: circuit.swing_overrides.motor.gear_ratio: value 1e+09 is above the maximum "
+        "(expected a value > 0 and <= 2000: ")

@@ -57,12 +57,9 @@ class Spec:
 
     def range_text(self, unit: str) -> str:
         """The range in ``unit``: ``a value > 0 mm and <= 200 mm``."""
-        def fmt(v: float) -> str:
-            return f"{units.from_si(v, unit):g} {unit}"
-
-        low = f">= {fmt(self.min)}" if self.min is not None else (
-            f"> {fmt(0.0)}" if self.positive else "")
-        high = f"<= {fmt(self.max)}" if self.max is not None else ""
+        low = f">= {quantity_text(self.min, unit)}" if self.min is not None else (
+            f"> {quantity_text(0.0, unit)}" if self.positive else "")
+        high = f"<= {quantity_text(self.max, unit)}" if self.max is not None else ""
         text = "a value " + " and ".join(b for b in (low, high) if b)
         return f"{text}: {self.why}" if self.why else text
 
@@ -162,9 +159,16 @@ def _unit(node: Mapping[str, Any], key: str, dim: str, where: str, file: str) ->
     return str(unit)
 
 
+def quantity_text(value: float, unit: str) -> str:
+    """An SI value in ``unit`` for a message: ``-0.2 mm``; a ratio (unit "1") bare, ``130``
+    (``130 1`` read as a number followed by a stray 1)."""
+    number = f"{units.from_si(value, unit):g}"
+    return number if unit == "1" else f"{number} {unit}"
+
+
 def _check_range(val: np.ndarray, spec: Spec, name: str, file: str, unit: str) -> None:
     def fmt(v: float) -> str:
-        return f"{units.from_si(v, unit):g} {unit}"
+        return quantity_text(v, unit)
 
     if spec.positive and np.any(val <= 0):
         problem = f"value {fmt(float(np.min(val)))} is not positive"
