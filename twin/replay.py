@@ -635,14 +635,15 @@ class PilotReplayOperator:
 
 
 def default_scenario(engine_rpm: float, soil: str, duration_s: float,
-                     swing_drive: bool = False) -> Any:
+                     swing_drive: bool = False, swing_deg: float = 0.0) -> Any:
     """The scenario of a replay without ``--scenario``: bundled machine and parameters,
-    every cylinder at mid-stroke, flat ground at z = 0, ideal engine; with the bundled
-    swing drive when ``swing_drive``."""
+    every cylinder at mid-stroke, the swing at ``swing_deg``, flat ground at z = 0, ideal
+    engine; with the bundled swing drive when ``swing_drive``."""
     from twin.scenario import parse_scenario
 
     return parse_scenario({
         "circuit": {"swing_drive": "bundled"} if swing_drive else {},
+        "initial": {"swing_deg": swing_deg},
         "meta": {"name": "replay", "description": "field-log replay (default scenario)"},
         "engine": {"speed_rpm": min(max(engine_rpm, ENGINE_RPM_RANGE[0]), ENGINE_RPM_RANGE[1]),
                    "model": "ideal"},
@@ -652,6 +653,16 @@ def default_scenario(engine_rpm: float, soil: str, duration_s: float,
                                 "opening_pct": [0.0, 0.0]}]},
         "run": {"duration_s": max(duration_s, 1e-3)},
     }, "<replay default scenario>")
+
+
+def _logged_swing_deg(log: FieldLog, t: float) -> float:
+    """The swing angle (deg) of the log at ``t`` (0 without a ``swing`` channel), within
+    the one turn either way a scenario takes: a full replay starts there, so that its swing
+    lines up with the log's (on flat ground the angle changes nothing else)."""
+    if not _usable(log, ci.SWING):
+        return 0.0
+    angle = math.degrees(float(log.interpolator(ci.SWING)(t)))
+    return angle if abs(angle) <= 360.0 else math.remainder(angle, 360.0)
 
 
 def replay_full(log: FieldLog, *, scenario: Any = None, scenario_file: str | None = None,
@@ -677,7 +688,8 @@ def replay_full(log: FieldLog, *, scenario: Any = None, scenario_file: str | Non
     speed0 = float(inputs.engine_speed(inputs.t_start))
     swing = ci.SWING in inputs.functions  # a logged swing pilot: the machine has the drive
     if scenario is None:
-        scenario = default_scenario(speed0 * 30 / math.pi, soil or "none", duration, swing)
+        scenario = default_scenario(speed0 * 30 / math.pi, soil or "none", duration, swing,
+                                    _logged_swing_deg(log, inputs.t_start))
     else:
         updates = {"run": scenario.run.model_copy(update={"duration_s": duration,
                                                            "macro_step_ms": REPLAY_DT * 1e3})}

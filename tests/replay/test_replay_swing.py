@@ -163,3 +163,13 @@ def test_swing_pressures_without_a_swing_pilot_say_the_swing_is_not_driven(tmp_p
             "swing pilot with values (pilot_swing_a/_b)") in inputs.notes
     with_pilot = _csv(tmp_path, {"pilot_swing_a_bar": ramp, "p_swing_a_bar": ramp})
     assert not any("not driven" in n for n in rp.inputs_from_field(with_pilot).notes)
+
+
+def test_a_full_replay_starts_the_swing_where_the_log_does(tmp_path, monkeypatch):
+    # it started at 0 deg: a log that starts at 30 deg compared at 30 deg RMS error
+    monkeypatch.setenv("TWIN_NO_CODEGEN", "1")
+    log = _csv(tmp_path, {"pilot_swing_a_bar": ["0", "0.5", "1", "0.5", "0"],
+                          "swing_deg": ["30", "30.01", "30.03", "30.02", "30"]})
+    result = rp.replay(log, mode="full", log_rate_hz=1000.0)
+    t, swing = result.channel("/joints", "q_swing_rad")
+    assert math.degrees(swing[0]) == pytest.approx(30.0, abs=1e-9)
