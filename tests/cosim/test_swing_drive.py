@@ -258,3 +258,27 @@ def test_the_energy_topic_carries_the_swing_drives_work(swing_model, tmp_path):
     gain = m.energy(state.mech.q, state.mech.v).total - start[0]
     assert e_swing > 1e3  # J: the swing is at ~0.9 rad/s
     assert e_swing + e_cyl == pytest.approx(gain, rel=0.01)
+
+
+def test_the_run_log_keeps_the_swing_drive_file_in_its_parameter_hash(tmp_path):
+    # the drive's file was neither attached nor hashed: two runs with different drive files
+    # had the same param_hash
+    from twin.io.reader import RunLog
+    from twin.io.sim_log import RunRecorder
+    from twin.resources import data_path
+
+    custom = tmp_path / "my_drive.toml"
+    custom.write_text(data_path("swing_drive.toml").read_text().replace(
+        "gear_ratio = { value = 130,", "gear_ratio = { value = 120,"))
+    hashes = []
+    for name, drive in (("bundled", "bundled"), ("custom", str(custom))):
+        sc = _dig_with_circuit({"swing_drive": drive}, duration_s=0.002)
+        log = tmp_path / f"{name}.mcap"
+        rec = RunRecorder(log, TwinModel.from_scenario(sc, str(DIG), compile=False))
+        rec.close()
+        run = RunLog.open(log)
+        drive_file = "swing_drive.toml" if name == "bundled" else "my_drive.toml"
+        assert b"gear_ratio" in run.attachments[drive_file].data
+        assert "engine.toml" in run.attachments  # its [fuel] line gives every run's fuel
+        hashes.append(run.metadata["param_hash"])
+    assert hashes[0] != hashes[1]

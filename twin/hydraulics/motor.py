@@ -26,7 +26,7 @@ values, each with its reason.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -84,6 +84,8 @@ class SwingDrive:
     speed_rounding: float  # rad/s
     relief_setting: float  # Pa, each crossover relief
     relief_gain: float  # m^3/(s Pa) above the setting
+    #: the parameter set it came from (a run log attaches its file)
+    params: ParamSet | None = field(default=None, compare=False, repr=False)
 
 
 def load_swing_drive_params(path: str | Path | None = None,
@@ -97,7 +99,8 @@ def load_swing_drive_params(path: str | Path | None = None,
 
 def swing_drive_from(ps: ParamSet | None = None, name: str = "swing") -> SwingDrive:
     """The drive of a parameter set (default: the bundled file)."""
-    g = (ps or load_swing_drive_params()).values
+    ps = ps or load_swing_drive_params()
+    g = ps.values
     dp_leak = g["motor.leakage_dp"]
     return SwingDrive(
         name=name,
@@ -109,7 +112,7 @@ def swing_drive_from(ps: ParamSet | None = None, name: str = "swing") -> SwingDr
         stribeck_speed=g["friction.stribeck_speed"], viscous=g["friction.viscous"],
         speed_rounding=g["friction.speed_rounding"],
         relief_setting=g["relief.setting"],
-        relief_gain=g["relief.full_flow"] / g["relief.override"])
+        relief_gain=g["relief.full_flow"] / g["relief.override"], params=ps)
 
 
 @dataclass

@@ -89,8 +89,9 @@ def _param_sets(model: Any) -> list[Any]:
     supply = getattr(c.supply, "model", None)
     if supply is not None:
         sets.append(getattr(supply.params, "source", None))
-    if model.engine is not None:
-        sets.append(model.engine.params)
+    # the engine file: the diesel's dynamics, and the fuel of every run
+    sets.append(model.fuel_engine.params)
+    sets += [getattr(m, "params", None) for m in getattr(c, "motors", {}).values()]
     return sets
 
 
