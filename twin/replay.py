@@ -635,15 +635,20 @@ class PilotReplayOperator:
 
 
 def default_scenario(engine_rpm: float, soil: str, duration_s: float,
-                     swing_drive: bool = False, swing_deg: float = 0.0) -> Any:
+                     swing_drive: bool = False, swing_deg: float = 0.0,
+                     cylinders_mm: Sequence[float] | None = None) -> Any:
     """The scenario of a replay without ``--scenario``: bundled machine and parameters,
-    every cylinder at mid-stroke, the swing at ``swing_deg``, flat ground at z = 0, ideal
-    engine; with the bundled swing drive when ``swing_drive``."""
+    the cylinders at ``cylinders_mm`` (boom, arm, bucket; None: mid-stroke), the swing at
+    ``swing_deg``, flat ground at z = 0, ideal engine; with the bundled swing drive when
+    ``swing_drive``."""
     from twin.scenario import parse_scenario
 
+    initial: dict[str, float] = {"swing_deg": swing_deg}
+    if cylinders_mm is not None:
+        initial |= {f"{f}_mm": float(v) for f, v in zip(FUNCTIONS, cylinders_mm, strict=True)}
     return parse_scenario({
         "circuit": {"swing_drive": "bundled"} if swing_drive else {},
-        "initial": {"swing_deg": swing_deg},
+        "initial": initial,
         "meta": {"name": "replay", "description": "field-log replay (default scenario)"},
         "engine": {"speed_rpm": min(max(engine_rpm, ENGINE_RPM_RANGE[0]), ENGINE_RPM_RANGE[1]),
                    "model": "ideal"},
@@ -663,6 +668,48 @@ def _logged_swing_deg(log: FieldLog, t: float) -> float:
         return 0.0
     angle = math.degrees(float(log.interpolator(ci.SWING)(t)))
     return angle if abs(angle) <= 360.0 else math.remainder(angle, 360.0)
+
+
+def _logged_cylinders_mm(log: FieldLog, t: float) -> list[float] | None:
+    """The cylinder lengths (mm: boom, arm, bucket) of the log at ``t``, when it carries all
+    three (``x_boom``...); None otherwise."""
+    names = [f"x_{f}" for f in FUNCTIONS]
+    if not all(_usable(log, n) for n in names):
+        return None
+    return [float(log.interpolator(n)(t)) * 1e3 for n in names]
+
+
+def _default_model(log: FieldLog, inputs: ReplayInputs, soil: str | None, duration: float,
+                   notes: list[str], build_guard: Callable[[], AbstractContextManager[Any]]
+                   ) -> Any:
+    """The model of a full replay without ``--scenario``: the machine starts at the log's
+    cylinder lengths and swing angle where it has them (else at mid-stroke and 0)."""
+    from twin import cosim
+    from twin.errors import TwinInputError
+
+    speed0 = float(inputs.engine_speed(inputs.t_start))
+    swing = ci.SWING in inputs.functions
+
+    def build(cylinders_mm: list[float] | None) -> Any:
+        sc = default_scenario(speed0 * 30 / math.pi, soil or "none", duration, swing,
+                              _logged_swing_deg(log, inputs.t_start), cylinders_mm)
+        with build_guard():
+            return cosim.TwinModel.from_scenario(sc, None)
+
+    lengths = _logged_cylinders_mm(log, inputs.t_start)
+    if lengths is None:
+        return build(None)
+    try:
+        model = build(lengths)
+    except TwinInputError as exc:
+        if not (exc.field or "").startswith("initial"):
+            raise
+        shown = ", ".join(f"{f} {v:.0f} mm" for f, v in zip(FUNCTIONS, lengths, strict=True))
+        notes.append(f"the logged cylinder lengths at the start ({shown}) are outside the "
+                     f"machine's strokes: the machine starts at mid-stroke")
+        return build(None)
+    notes.append("the machine starts at the logged cylinder lengths (x_boom, x_arm, x_bucket)")
+    return model
 
 
 def replay_full(log: FieldLog, *, scenario: Any = None, scenario_file: str | None = None,
@@ -687,9 +734,12 @@ def replay_full(log: FieldLog, *, scenario: Any = None, scenario_file: str | Non
     duration = inputs.n_steps * REPLAY_DT
     speed0 = float(inputs.engine_speed(inputs.t_start))
     swing = ci.SWING in inputs.functions  # a logged swing pilot: the machine has the drive
+    notes = [n for n in inputs.notes if not n.startswith("no measured pressure")]
+    notes.append("full mode: the measured cylinder pressures are not used (the machine "
+                 "makes its own); the shaft follows the measured engine speed")
     if scenario is None:
-        scenario = default_scenario(speed0 * 30 / math.pi, soil or "none", duration, swing,
-                                    _logged_swing_deg(log, inputs.t_start))
+        model = _default_model(log, inputs, soil, duration, notes, build_guard)
+        scenario = model.scenario
     else:
         updates = {"run": scenario.run.model_copy(update={"duration_s": duration,
                                                            "macro_step_ms": REPLAY_DT * 1e3})}
@@ -697,17 +747,16 @@ def replay_full(log: FieldLog, *, scenario: Any = None, scenario_file: str | Non
             updates["soil"] = scenario.soil.model_copy(update={"type": soil})
         if swing and not has_swing_drive(scenario):
             updates["circuit"] = scenario.circuit.model_copy(update={"swing_drive": "bundled"})
+            notes.append("the swing drive (bundled) is added to the scenario's circuit: the "
+                         "log carries a swing pilot")
         scenario = scenario.model_copy(update=updates)
-    with build_guard():
-        model = cosim.TwinModel.from_scenario(scenario, scenario_file)
+        with build_guard():
+            model = cosim.TwinModel.from_scenario(scenario, scenario_file)
     model.operator = PilotReplayOperator(model.sections, inputs, model.pilot_full)
     model.engine = None  # the measured speed drives the shaft
     model.engine_speed = speed0
     every = _log_steps(inputs.n_steps, REPLAY_DT, log_rate_hz)
     origin = min(0.0, inputs.t_start)
-    notes = [n for n in inputs.notes if not n.startswith("no measured pressure")]
-    notes.append("full mode: the measured cylinder pressures are not used (the machine "
-                 "makes its own); the shaft follows the measured engine speed")
     meta = {"kind": "replay", "replay.mode": "full", "replay.soil": scenario.soil.type,
             "replay.time_origin_s": repr(origin), "replay.notes": json.dumps(notes),
             "replay.gaps": json.dumps(list(inputs.gaps))}
@@ -886,8 +935,10 @@ def write_replay_log(result: ReplayResult, path: str | Path, *, field_path: str 
         attachments["pump.toml"] = ("application/toml", pump.source.text.encode())
     if valve is not None:
         attachments["valve.toml"] = ("application/toml", valve.params.text.encode())
-    # the files' text lacks the scenario's own values
-    attachments |= tp.override_attachment(parameter_overrides_of(scenario))
+    # the files' text lacks the scenario's own values: those of the pump and the valve, the
+    # files a hydraulic replay runs (its swing section is a valve section: no drive)
+    used = {k: v for k, v in parameter_overrides_of(scenario).items() if k in ("pump", "valve")}
+    attachments |= tp.override_attachment(used)
     meta = {"kind": "replay", "replay.field_source": str(field_path),
             "replay.time_origin_s": repr(origin), "replay.notes": json.dumps(result.notes),
             "replay.gaps": json.dumps(result.gaps), "replay.wall_s": repr(result.wall_s),

@@ -173,3 +173,30 @@ def test_a_full_replay_starts_the_swing_where_the_log_does(tmp_path, monkeypatch
     result = rp.replay(log, mode="full", log_rate_hz=1000.0)
     t, swing = result.channel("/joints", "q_swing_rad")
     assert math.degrees(swing[0]) == pytest.approx(30.0, abs=1e-9)
+
+
+def test_full_replay_without_a_scenario_starts_at_the_logged_cylinder_lengths(swing_log,
+                                                                              monkeypatch):
+    # a twin run log carries x_boom/x_arm/x_bucket: the replay's machine starts there (it
+    # started at mid-stroke, 110 mm off the boom's logged length)
+    monkeypatch.setenv("TWIN_NO_CODEGEN", "1")
+    path, run = swing_log
+    result = rp.replay(read_field_log(path), mode="full", log_rate_hz=200.0)
+    assert any("logged cylinder lengths" in n for n in result.notes)
+    for f in FUNCTIONS:
+        t, length = result.channel(f"/cylinder/{f}", "length_m")
+        ref = run.channels(f"/cylinder/{f}")
+        assert abs(length[0] - ref["length_m"][0]) < 1e-4, f  # m
+
+
+def test_a_scenario_without_the_drive_gets_it_for_a_swing_log_and_says_so(swing_log,
+                                                                          monkeypatch):
+    monkeypatch.setenv("TWIN_NO_CODEGEN", "1")
+    sc = parse_scenario({"engine": {"speed_rpm": 1500, "model": "ideal"},
+                         "operator": {"kind": "valve-table", "valve": [
+                             {"function": "boom", "time_s": [0, 1], "opening_pct": [0, 0]}]},
+                         "run": {"duration_s": 1.0}}, "plain.toml")
+    result = rp.replay(read_field_log(swing_log[0]), mode="full", scenario=sc,
+                       log_rate_hz=100.0)
+    assert any("swing drive (bundled) is added" in n for n in result.notes)
+    assert "/swing_drive" in result.topics
