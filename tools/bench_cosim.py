@@ -2,7 +2,8 @@
 
     python tools/bench_cosim.py [--duration-s S] [--profile]
 
-For the Table 7.10 cycle and the clay dig cycle (1500 r/min) it runs, in the same process:
+For the Table 7.10 cycle, the clay dig cycle (1500 r/min) and the clay dig-swing-dump cycle
+(the swing drive's fourth section in the circuit) it runs, in the same process:
 the co-simulation alone, and with the 1 kHz MCAP log; it reports the real-time factor
 (simulated time / wall time) of each and the cost ratio of logging. ``--profile`` adds a
 cProfile breakdown of one logged run grouped by subsystem (hydraulic step, mechanics, soil,
@@ -24,7 +25,8 @@ from twin.io.sim_log import RunRecorder
 from twin.resources import bundled_path
 from twin.scenario import load_scenario
 
-SCENARIOS = ("table-7-10-duty-cycle.toml", "dig-clay-1500rpm.toml")
+SCENARIOS = ("table-7-10-duty-cycle.toml", "dig-clay-1500rpm.toml",
+             "dig-swing-dump-clay-1500rpm.toml")
 GROUPS = (
     ("hydraulics (ROS2 step + outputs)", ("circuit.py", "FastCall")),
     ("mechanics (constrained dynamics, projection)", ("mechanics/",)),
