@@ -107,6 +107,9 @@ def test_the_figures_are_the_channels(table_run, table_report):
         assert figs[f"e_loss_{group}_kj"] == pytest.approx(summary[f"e_loss_{group}_kj"],
                                                            rel=1e-9, abs=1e-12)
     assert figs["e_engine_kj"] == pytest.approx(summary["e_engine_kj"], rel=1e-9)
+    # the fuel: its energy over the log, in litres by the attached engine file's [fuel]
+    assert figs["e_fuel_kj"] == pytest.approx(summary["e_fuel_kj"], rel=1e-9)
+    assert figs["fuel_l"] == pytest.approx(summary["fuel_l"], rel=1e-9)
     assert figs["fill_final_m3"] == 0.0
 
 

@@ -171,6 +171,15 @@ def _run_pump_overrides(log: RunLog) -> dict[str, tuple[Any, str]]:
 def _attached_pump(log: RunLog) -> tuple[Any, str]:
     """The first ``.toml`` attachment that is a valid pump parameter file, and its name."""
     from twin.hydraulics.pump import PUMP_SCHEMA, PumpParams
+
+    ps, name = _attached_params(log, PUMP_SCHEMA)
+    return (None, "") if ps is None else (PumpParams.from_paramset(ps),
+                                          f"{name} attached to the log")
+
+
+def _attached_params(log: RunLog, schema: Any) -> tuple[Any, str]:
+    """The first ``.toml`` attachment that is a valid parameter file of ``schema`` (its
+    ParamSet), and its name; (None, "") without one."""
     from twin.params import parse_params
 
     for name, attachment in log.attachments.items():
@@ -178,11 +187,21 @@ def _attached_pump(log: RunLog) -> tuple[Any, str]:
             continue
         try:
             text = attachment.data.decode()
-            ps = parse_params(tomllib.loads(text), PUMP_SCHEMA, file=name, text=text)
+            return parse_params(tomllib.loads(text), schema, file=name, text=text), name
         except (UnicodeDecodeError, tomllib.TOMLDecodeError, TwinInputError):
             continue  # another parameter file (scenario, valve, oil ...)
-        return PumpParams.from_paramset(ps), f"{name} attached to the log"
     return None, ""
+
+
+def fuel_litres(log: RunLog, e_fuel_kj: float | None) -> float | None:
+    """The fuel (l) of ``e_fuel_kj`` by the heating value and density of the engine file
+    the log attaches; None without either."""
+    from twin.prime_mover import SCHEMA
+
+    ps, _ = _attached_params(log, SCHEMA)
+    if ps is None or e_fuel_kj is None:
+        return None
+    return e_fuel_kj * 1e3 / ps["fuel.lower_heating_value"] / ps["fuel.density"] * 1e3
 
 
 # -- figures -----------------------------------------------------------------------------
@@ -310,6 +329,8 @@ def write_run_report(log: RunLog, out_dir: str | Path, *, force: bool = False,
     ch = read_channels(log)
     marks = pump_marks(log)
     figs = figures(ch, marks)
+    if "e_fuel_kj" in figs:
+        figs["fuel_l"] = fuel_litres(log, figs["e_fuel_kj"])
     drawers = planned_files(ch)
 
     def png(draw: Callable[..., None]) -> Callable[[Path], None]:
