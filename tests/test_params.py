@@ -214,3 +214,20 @@ def test_a_ratio_out_of_range_reads_without_a_stray_unit():
     assert err.value.one_line().startswith(
         "s.toml: circuit.swing_overrides.motor.gear_ratio: value 1e+09 is above the maximum "
         "(expected a value > 0 and <= 2000: ")
+
+
+def test_a_table_whose_x_is_in_the_wrong_unit_is_refused(tmp_path):
+    # an area table's x written in m with the mm numbers (6.6 m of spool travel) passed the
+    # checks of y alone; x has its range now (a spool's travel), named as the x of the key
+    from twin.hydraulics.valve import load_dpx100
+    from twin.resources import data_path
+
+    text = data_path("dpx100.toml").read_text()
+    start = text.index("[meter_in]")
+    i = text.index('x_unit = "mm"', start)
+    path = write(tmp_path, text[:i] + 'x_unit = "m"' + text[i + len('x_unit = "mm"'):])
+    with pytest.raises(TwinInputError) as err:
+        load_dpx100(path)
+    assert err.value.field == "meter_in.area.x"
+    assert "6.6 m is above the maximum" in err.value.one_line()
+    assert "a position along a spool's travel" in err.value.one_line()

@@ -54,6 +54,10 @@ class Spec:
     required: bool = True
     doc: str = ""
     why: str = ""
+    #: a table's range of x (SI, inclusive) and its reason, as ``min``/``max``/``why`` of y
+    x_min: float | None = None
+    x_max: float | None = None
+    x_why: str = ""
 
     def range_text(self, unit: str) -> str:
         """The range in ``unit``: ``a value > 0 mm and <= 200 mm``."""
@@ -240,6 +244,9 @@ def _parse_one(name: str, node: Any, spec: Spec, file: str) -> tuple[Any, str]:
             i = int(np.argmax(np.diff(y) < 0))
             raise TwinInputError(f"y decreases at point {i + 1}", file=file,
                                  field=f"{name}.y", expected="a non-decreasing table")
+        if spec.x_min is not None or spec.x_max is not None:
+            x_spec = Spec(spec.x_dim or "1", min=spec.x_min, max=spec.x_max, why=spec.x_why)
+            _check_range(x, x_spec, f"{name}.x", file, xu)
         _check_range(y, spec, f"{name}.y", file, yu)
         return (x, y), source
     key = "values" if spec.kind == "list" else "value"

@@ -175,7 +175,9 @@ _SWASH_SCHEMA = {
                                    why="shaft speeds (pumps run below 4000 r/min)"),
     "swash.breakaway_intercepts": Spec("pressure", kind="list", **_SWASH_PRESSURE_OFFSET),
     **{f"swash.breakaway.{k}": Spec("pressure", kind="table", x_dim="pressure",
-                                    monotone="increasing", **r.PRESSURE) for k in _BREAKAWAY},
+                                    monotone="increasing", **r.PRESSURE, x_min=0.0,
+                                    x_max=r.PRESSURE["max"], x_why=r.PRESSURE["why"])
+       for k in _BREAKAWAY},
 }
 #: every key of a pump parameter file (``twin/data/mvp60.toml``)
 PUMP_SCHEMA: dict[str, Spec] = {**_SWASH_SCHEMA, **_FC_SCHEMA, **_PC_SCHEMA}

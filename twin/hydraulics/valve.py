@@ -91,7 +91,9 @@ from twin.params import ParamSet, Spec, load_params
 from twin.resources import data_path
 
 _AREA = dict(dim="area", kind="table", x_dim="length", monotone="nondecreasing", min=0.0,
-             max=0.01, why="an opening at a spool edge (85 mm2 the largest here; 100 cm2)")
+             max=0.01, why="an opening at a spool edge (85 mm2 the largest here; 100 cm2)",
+             x_min=r.SPOOL_POSITION["min"], x_max=r.SPOOL_POSITION["max"],
+             x_why=r.SPOOL_POSITION["why"])
 _L = "length"
 
 VALVE_SCHEMA: dict[str, Spec] = {
