@@ -68,3 +68,15 @@ def test_productivity_and_fuel_per_tonne_need_a_fill():
     full = fuel_figures(fuel, 1e6, 3.6e5, 20.0, 18.0, 0.25, 450.0)
     assert full["productivity_m3_h"] == pytest.approx(0.25 / 18.0 * 3600, rel=1e-12)  # 50 m3/h
     assert full["fuel_per_t_g"] == pytest.approx(1e6 / 42.8e6 * 1e3 / 0.45, rel=1e-12)
+
+
+def test_the_summary_line_shows_the_fuel_of_a_short_run(capsys):
+    # a 0.05 s run burns 15 ul: "{:.4f} l" printed it as 0.0000 l, as if none was burnt
+    from twin.commands.run import _print_summary
+
+    _print_summary("short", {"status": "complete", "t_end_s": 0.05, "fuel_l": 1.4766e-5,
+                             "fuel_rate_l_h": 1.0632}, None)
+    lines = {ln.split("  ")[1]: ln.split()[-2:] for ln in capsys.readouterr().out.splitlines()[1:]}
+    assert lines["fuel burnt (Willans line)"] == ["0.01477", "ml"]
+    _print_summary("clay dig", {"status": "complete", "t_end_s": 18.5, "fuel_l": 0.0193994}, None)
+    assert capsys.readouterr().out.splitlines()[1].split()[-2:] == ["19.4", "ml"]

@@ -30,7 +30,13 @@ if TYPE_CHECKING:  # pragma: no cover
 
 DEFAULT_SCENARIO = "dig-clay-1500rpm.toml"
 
-#: summary lines: (key, label, format)
+
+def _millilitres(litres: float) -> str:
+    """Fuel to four digits in ml: a short run burns microlitres (0.0000 l with four decimals)."""
+    return f"{litres * 1e3:.4g} ml"
+
+
+#: summary lines: (key, label, format string or function)
 _LINES = (
     ("cycle_time_s", "cycle time", "{:.2f} s"),
     ("bucket_fill_m3", "bucket fill", "{:.3f} m3"),
@@ -39,7 +45,7 @@ _LINES = (
     ("e_losses_kj", "hydraulic losses", "{:.1f} kJ"),
     ("e_mechanical_kj", "mechanical energy change", "{:.1f} kJ"),
     ("e_soil_kj", "work on soil and payload", "{:.1f} kJ"),
-    ("fuel_l", "fuel burnt (Willans line)", "{:.4f} l"),
+    ("fuel_l", "fuel burnt (Willans line)", _millilitres),
     ("fuel_rate_l_h", "mean fuel rate", "{:.2f} l/h"),
     ("fuel_per_shaft_kwh_g", "fuel per kWh into the pump shaft", "{:.0f} g/kWh"),
     ("productivity_m3_h", "productivity (fill per cycle time)", "{:.1f} m3/h"),
@@ -240,7 +246,8 @@ def _print_summary(name: str, figures: dict, log: Path | None) -> None:
     print(f"{name}: {figures['status']} at t = {figures['t_end_s']:.2f} s")
     for key, label, fmt in _LINES:
         if key in figures and isinstance(figures[key], float) and math.isfinite(figures[key]):
-            print(f"  {label:<40} {fmt.format(figures[key])}")
+            text = fmt(figures[key]) if callable(fmt) else fmt.format(figures[key])
+            print(f"  {label:<40} {text}")
     losses = {k[7:-3]: v for k, v in figures.items() if k.startswith("e_loss_")}
     if losses:
         print("  losses by component:")
