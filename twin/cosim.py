@@ -142,7 +142,9 @@ class TwinModel:
         #: the engine file whose Willans line gives the fuel (the scenario's engine.params,
         #: read for an ideal engine too: it burns the fuel of the torque it delivers)
         self.fuel_engine = fuel_engine or engine or pm.load_prime_mover()
-        self.fuel = self.fuel_engine.fuel
+        # an engine built in Python may have no fuel line (PrimeMoverParams' default): the
+        # bundled one's, not a crash at the first step
+        self.fuel = self.fuel_engine.fuel or pm.load_prime_mover().fuel
         #: the cylinders' functions; ``sections`` adds the swing when the circuit drives it
         self.functions = tuple(machine.cylinder_names)
         self.swing_drive = SWING in circuit.motors

@@ -80,3 +80,17 @@ def test_the_summary_line_shows_the_fuel_of_a_short_run(capsys):
     assert lines["fuel burnt (Willans line)"] == ["0.01477", "ml"]
     _print_summary("clay dig", {"status": "complete", "t_end_s": 18.5, "fuel_l": 0.0193994}, None)
     assert capsys.readouterr().out.splitlines()[1].split()[-2:] == ["19.4", "ml"]
+
+
+def test_an_engine_built_in_python_without_a_fuel_line_burns_the_bundled_one():
+    # PrimeMoverParams(..., fuel=None) is its default: the run crashed at its first step
+    # ('NoneType' object has no attribute 'loss_torque_nm')
+    import dataclasses
+
+    built = _model("diesel")
+    engine = dataclasses.replace(built.engine, fuel=None)
+    model = TwinModel(built.machine, built.circuit, built.settings,
+                      engine_speed=built.engine_speed, engine=engine, operator=built.operator,
+                      q0=built.q0)
+    assert model.fuel == pm.load_prime_mover().fuel
+    assert simulate(model, duration=0.01)[1].figures["e_fuel_kj"] > 0
