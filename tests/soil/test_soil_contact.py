@@ -117,8 +117,16 @@ def test_steady_drag_force_is_the_wedge_reaction():
     assert f.fx == pytest.approx(ref.horizontal, rel=1e-9)
     assert f.fz == pytest.approx(-ref.vertical, rel=1e-9)
     assert f.fx == pytest.approx(9071.6, rel=1e-4)  # hand value, test_soil_reece (loam)
-    # moving back along its own trench, nothing is ahead of the blade
-    back = contact.step(2.5 + 0.3 * DT, -0.3, 0.3, 0.0, LIP_60)
+    # moving back along its own trench the wedge stays on the face's side for the first
+    # 0.5 mm (side_hysteresis, soil_contact.toml; the side was taken from the motion at
+    # once: a one-step force dropout whenever a blade pushing down into the face moved a
+    # hair backwards, 13 in the bundled clay dig, none now), then nothing is ahead of it
+    x = 2.5 + 0.3 * DT
+    back = contact.step(x, -0.3, 0.3, 0.0, LIP_60)
+    assert back.geometry.travel == -1.0
+    x += 0.3 * DT
+    back = contact.step(x, -0.3, 0.3, 0.0, LIP_60)
+    assert back.geometry.travel == 1.0
     assert back.fx == 0.0 and back.fz == 0.0
 
 
@@ -327,3 +335,18 @@ def test_surface_surcharge_adds_to_the_wedge():
     plain = wedge_force(soil, BUCKET.width, 0.3, LIP_60, blade_length=BUCKET.blade_length)
     assert f.fx == pytest.approx(loaded.horizontal, rel=1e-9)
     assert loaded.horizontal > plain.horizontal * 1.1
+
+
+def test_a_blade_pushing_down_into_the_face_keeps_its_wedge_when_it_moves_back_a_hair():
+    # the bundled clay dig's penetration: the tip goes down at ~0.1 m/s and, for a step,
+    # 3 mm/s backwards. The side of the wedge was taken from that motion: the trench behind
+    # the tip, so 0.3 m of depth read ~0 and the force vanished for the step. Now the wedge
+    # stays on the mobilised side and unloads by the 3 um moved (0.03 % of 10 mm).
+    soil = load_soil("clay")
+    contact = SoilContact(soil, Terrain.flat(-1.0, 4.0))
+    x = 2.5037  # between grid nodes, as the tip mostly is (one at its x reads the cut face)
+    f = drag(contact, 3.0, x, -0.3)[-1]
+    down = contact.step(x + 3e-3 * DT, -0.3 - 0.1 * DT, 3e-3, -0.1, LIP_60)
+    assert down.geometry.travel == -1.0
+    assert down.geometry.depth == pytest.approx(0.3 + 0.1 * DT, rel=1e-9)
+    assert down.fx == pytest.approx(f.fx, rel=2e-3)

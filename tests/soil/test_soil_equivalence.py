@@ -13,7 +13,8 @@ Tolerances, and what was measured when they were set:
   the force is stationary in beta at the minimum, so the search's 1e-8 rad moves it by
   ~1e-16 and what is left is rounding;
 * beta: within 1e-7 rad (measured 1.75e-8: the search's tolerance);
-* depth, fill and the trench: identical (they do not depend on the force).
+* depth, fill and the trench: identical (they do not depend on the force), with the old
+  path's rule for the side of the wedge (:class:`MotionSideContact`).
 """
 
 import dataclasses
@@ -43,7 +44,16 @@ def cycle(request):
     tip = data["tip"].astype(float)
     soil, terrain, (bucket, params) = case
     unbounded = (soil, terrain, (dataclasses.replace(bucket, blade_length=math.inf), params))
-    return data, replay(case, tip), replay(unbounded, tip, SoilContact, Terrain)
+    return data, replay(case, tip), replay(unbounded, tip, MotionSideContact, Terrain)
+
+
+class MotionSideContact(SoilContact):
+    """The contact with the old path's rule for the wedge's side: the sense of the motion at
+    every step (the new rule, the side of the mobilised wedge, is tested in
+    test_soil_contact.py; here the failure-angle search is compared, on the same geometry)."""
+
+    def _travel(self, x):
+        return None
 
 
 def test_reference_still_gives_the_recorded_outputs(cycle):

@@ -58,6 +58,7 @@ CONTACT_SCHEMA: dict[str, Spec] = {
     "contact.heap_angle": Spec("angle", positive=True, max=math.radians(60.0),
                                why="a heap's slope, at most a soil's friction angle"),
     "contact.mobilisation_length": Spec("length", **_SMOOTHING, required=False),
+    "contact.side_hysteresis": Spec("length", **_SMOOTHING, required=False),
 }
 
 
@@ -73,6 +74,9 @@ class ContactParams:
     #: uniform surcharge on the soil surface (Pa: a stockpile, a compacted layer), added to
     #: that of the heap the bucket pushes ahead (scenario ``[soil] surcharge_kpa``)
     surface_surcharge: float = 0.0
+    #: how far back the tip must move before the wedge changes side (m; None: at once, as
+    #: the motion turns; SoilContact._travel)
+    side_hysteresis: float | None = None
 
 
 def load_contact_setup(path: str | Path | None = None) -> tuple[BucketGeometry, ContactParams]:
@@ -108,15 +112,21 @@ class TipGeometry(NamedTuple):
 
 
 def tip_geometry(terrain: Terrain, x: float, z: float, vx: float, vz: float,
-                 lip_angle: float) -> TipGeometry:
-    """Depth, rake and travel of the tip at (x, z) (m) moving at (vx, vz) (m/s)."""
+                 lip_angle: float, travel: float | None = None) -> TipGeometry:
+    """Depth, rake and travel of the tip at (x, z) (m) moving at (vx, vz) (m/s).
+
+    ``travel``: the side of the tip the soil fails on (+1: the surface ahead in +x, -1:
+    towards the machine), when the caller knows it (:class:`SoilContact`: the side the
+    mobilised wedge is on); None: from the sense of the motion along the surface."""
+    fixed = travel is not None
     # Sense of travel along the surface ahead: guessed from vx, checked against the tangential
     # speed on the surface it selects (they differ only when the tip moves steeply into a slope).
-    travel = 1.0 if vx >= 0.0 else -1.0
+    if travel is None:
+        travel = 1.0 if vx >= 0.0 else -1.0
     z_s, sigma = terrain.surface_ahead(x, travel)
     cs, sn = math.cos(sigma), math.sin(sigma)
     v_t = vx * cs + vz * sn
-    if v_t * travel < 0.0:
+    if v_t * travel < 0.0 and not fixed:
         travel = -travel
         z_s, sigma = terrain.surface_ahead(x, travel)
         cs, sn = math.cos(sigma), math.sin(sigma)
@@ -222,6 +232,38 @@ class SoilContact:
         self.fill = BucketFill(bucket, soil)
         self._last: tuple[float, float] | None = None
         self._mob = (0.0, 0.0)  # mobilisation along the surface (-1..1) and into it (0..1)
+        #: the side the wedge is on (+1, -1; None out of the soil) and the farthest the tip
+        #: got on it, as side * x (m): _travel
+        self._side: float | None = None
+        self._farthest = 0.0
+
+    def _travel(self, x: float) -> float | None:
+        """The side of the tip the wedge is on (+1, -1; None: from the motion, as
+        :func:`tip_geometry` guesses it): the side a wedge is mobilised on, until the tip has
+        moved back from its farthest point on that side by ``side_hysteresis`` along x.
+
+        A blade pushing down into the cut face can move a hair away from it for a step (3
+        mm/s backwards while penetrating at 0.1 m/s, in the bundled clay dig): the side taken
+        from that motion was the trench behind the tip, 0.2 m of depth read ~0 and the wedge's
+        force vanished for the step (13 times in that cycle)."""
+        if self._side is None or self.params.side_hysteresis is None:
+            return None
+        if self._mob[0] * self._side <= 0.0:  # no wedge loaded on that side to keep
+            return None
+        backed_off = self._farthest - self._side * x
+        if backed_off < self.params.side_hysteresis:
+            return self._side
+        return None
+
+    def _next_side(self, x: float, geom: TipGeometry) -> None:
+        """Keep the side the wedge was on at this step and how far the tip got on it."""
+        if geom.depth <= 0.0:
+            self._side = None
+            return
+        if geom.travel != self._side:
+            self._side, self._farthest = geom.travel, geom.travel * x
+        else:
+            self._farthest = max(self._farthest, geom.travel * x)
 
     def _mobilisation(self, x: float, z: float, geom: TipGeometry) -> tuple[float, float] | None:
         """Mobilisation after moving from the last tip position to (x, z).
@@ -251,7 +293,7 @@ class SoilContact:
         For iterations within one co-simulation step (or finite-difference Jacobians);
         :meth:`step` gives the same force and then commits the state.
         """
-        geom = tip_geometry(self.terrain, x, z, vx, vz, lip_angle)
+        geom = tip_geometry(self.terrain, x, z, vx, vz, lip_angle, self._travel(x))
         return tip_force(self.soil, self.bucket, self.params, geom,
                          self._surcharge(),
                          self._mobilisation(x, z, geom))
@@ -262,7 +304,7 @@ class SoilContact:
 
     def step(self, x: float, z: float, vx: float, vz: float, lip_angle: float) -> TipForce:
         """Advance the contact to the tip state (x, z) (m), (vx, vz) (m/s), lip angle (rad)."""
-        geom = tip_geometry(self.terrain, x, z, vx, vz, lip_angle)
+        geom = tip_geometry(self.terrain, x, z, vx, vz, lip_angle, self._travel(x))
         mob = self._mobilisation(x, z, geom)  # what force() computes; needed below too
         force = tip_force(self.soil, self.bucket, self.params, geom,
                           self._surcharge(), mob)
@@ -277,5 +319,6 @@ class SoilContact:
         self.terrain.cut(x, z)
         if mob is not None:
             self._mob = mob
+        self._next_side(x, geom)
         self._last = (x, z)
         return force
