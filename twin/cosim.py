@@ -814,7 +814,7 @@ def initial_state(model: TwinModel) -> TwinState:
     kin = m.cylinder_kinematics(mech.q, mech.v)
     u = c.u()
     model.set_mechanics_inputs(u, mech.v, kin)
-    u[model.u_shaft] = model.engine_speed
+    u[model.u_shaft] = _start_speed(model)
     x = _settle(model, _hydraulic_rest_state(model, mech), u)
     contact = None
     if model.soil is not None:
@@ -825,8 +825,20 @@ def initial_state(model: TwinModel) -> TwinState:
     tip = m.tip_pose(mech.q).position
     y = np.array(model._out(x, u)[0], copy=True)
     energy = EnergyAccount(losses=np.zeros(len(model.loss_names)))
-    return TwinState(0.0, mech, x, pm.PrimeMoverState(model.engine_speed), contact, energy,
+    return TwinState(0.0, mech, x, pm.PrimeMoverState(float(u[model.u_shaft])), contact, energy,
                      tip.copy(), u, y, op_state=model.operator.new_state())
+
+
+def _start_speed(model: TwinModel) -> float:
+    """The shaft speed a run starts at, and the pump stands by at (rad/s): the set speed of
+    an ideal engine; a diesel's governor speed with the pump at stand-by, as an engine that
+    idles before the cycle runs. (From the set speed, the governor spun the engine up 3 %
+    over the first half second, and that spin-up's fuel was charged to the cycle.) The
+    pump's stand-by torque is left out of it: 0.25 N m in the clay dig, 0.01 % of the
+    speed."""
+    if model.engine is None:
+        return model.engine_speed
+    return pm.steady_speed(model.engine_speed, 0.0, model.engine)
 
 
 def _hydraulic_rest_state(model: TwinModel, mech: MechState) -> np.ndarray:
