@@ -167,8 +167,8 @@ def test_the_swing_starts_where_its_plan_does():
 @pytest.mark.slow
 def test_dig_swing_dump_tracks_the_swing_and_closes_the_energy():
     """The bundled dig-swing-dump cycle: swing within 1.5 deg RMS and 6 deg of its plan,
-    0.5 deg of it at the end; a full bucket; energy within 2 %. Measured: 1.15 / 4.96 / 0.6
-    deg, 435 kg, -0.04 %."""
+    0.5 deg of it at the end; a full bucket; energy within 2 %. Measured: 1.14 / 4.88 / 0.53
+    deg, 435 kg, -0.05 %."""
     sc = load_scenario(SWING_DUMP)
     model = TwinModel.from_scenario(sc, str(SWING_DUMP))
     plan = model.operator.plan
