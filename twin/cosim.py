@@ -1116,7 +1116,7 @@ def fuel_figures(fuel: pm.FuelParams, e_fuel: float, e_shaft: float, t_end: floa
     (fill per cycle time) and the fuel per tonne moved. NaN where undefined."""
     nan = float("nan")
     kg = e_fuel / fuel.lower_heating_value_j_kg
-    litres = kg / fuel.density_kg_m3 * 1e3
+    litres = fuel.litres(e_fuel)
     out = {
         "e_fuel_kj": e_fuel / 1e3,
         "fuel_g": kg * 1e3,

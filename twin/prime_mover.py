@@ -75,6 +75,16 @@ class FuelParams:
     lower_heating_value_j_kg: float  # H_l
     density_kg_m3: float
 
+    def litres(self, e_fuel_j: float) -> float:
+        """The volume (l) of fuel whose chemical energy is ``e_fuel_j`` (J)."""
+        return e_fuel_j / self.lower_heating_value_j_kg / self.density_kg_m3 * 1e3
+
+
+def fuel_params(ps: ParamSet) -> FuelParams:
+    """The ``[fuel]`` line of an engine parameter set (SCHEMA)."""
+    return FuelParams(ps["fuel.indicated_efficiency"], ps["fuel.loss_torque"],
+                      ps["fuel.lower_heating_value"], ps["fuel.density"])
+
 
 @dataclass(frozen=True)
 class PrimeMoverParams:
@@ -101,12 +111,10 @@ def load_prime_mover(path: str | Path | None = None) -> PrimeMoverParams:
         from twin.errors import TwinInputError  # noqa: PLC0415
         raise TwinInputError("anti_stall_floor must be below anti_stall_start", file=ps.file,
                              field="anti_stall_floor", expected="< anti_stall_start")
-    fuel = FuelParams(ps["fuel.indicated_efficiency"], ps["fuel.loss_torque"],
-                      ps["fuel.lower_heating_value"], ps["fuel.density"])
     return PrimeMoverParams(ps["rated_power"], ps["rated_speed"], ps["peak_torque"],
                             ps["droop"], ps["inertia"], ps["friction_torque"],
                             ps["anti_stall_start"], ps["anti_stall_floor"],
-                            ps["anti_stall_min"], ps, fuel)
+                            ps["anti_stall_min"], ps, fuel_params(ps))
 
 
 def torque_limit(omega: float, p: PrimeMoverParams) -> float:
@@ -190,7 +198,6 @@ def steady_speed(omega_set: float, load_torque_nm: float, p: PrimeMoverParams) -
     lo, hi = 1.0, omega_set * (1.0 + p.droop)
     for _ in range(80):
         mid = 0.5 * (lo + hi)
-        friction = p.friction_torque_nm * np.tanh(mid / 5.0)
-        net = governor_torque(mid, omega_set, p) - load_torque_nm - friction
+        net = governor_torque(mid, omega_set, p) - load_torque_nm - friction_torque(mid, p)
         lo, hi = (mid, hi) if net > 0 else (lo, mid)
     return 0.5 * (lo + hi)

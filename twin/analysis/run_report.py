@@ -196,12 +196,12 @@ def _attached_params(log: RunLog, schema: Any) -> tuple[Any, str]:
 def fuel_litres(log: RunLog, e_fuel_kj: float | None) -> float | None:
     """The fuel (l) of ``e_fuel_kj`` by the heating value and density of the engine file
     the log attaches; None without either."""
-    from twin.prime_mover import SCHEMA
+    from twin.prime_mover import SCHEMA, fuel_params
 
-    ps, _ = _attached_params(log, SCHEMA)
-    if ps is None or e_fuel_kj is None:
+    if e_fuel_kj is None:
         return None
-    return e_fuel_kj * 1e3 / ps["fuel.lower_heating_value"] / ps["fuel.density"] * 1e3
+    ps, _ = _attached_params(log, SCHEMA)
+    return None if ps is None else fuel_params(ps).litres(e_fuel_kj * 1e3)
 
 
 # -- figures -----------------------------------------------------------------------------
