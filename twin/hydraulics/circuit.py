@@ -209,6 +209,7 @@ def circuit_spec_from_dict(doc: Mapping[str, Any], file: str = "<circuit>") -> C
     if names & motor_names:
         raise TwinInputError(f"{sorted(names & motor_names)[0]!r} is both a cylinder and a "
                              "motor", file=file, field="circuit.motor", expected="unique names")
+    declared = {"cylinder": names, "motor": motor_names}  # what a section's port may name
     sections = []
     for i, se in enumerate(c.get("section", [])):
         where = f"circuit.section[{i}]"
@@ -219,14 +220,11 @@ def circuit_spec_from_dict(doc: Mapping[str, Any], file: str = "<circuit>") -> C
         pa = PortSpec.parse(se["a"], file=file, field_name=f"{where}.a")
         pb = PortSpec.parse(se["b"], file=file, field_name=f"{where}.b")
         for key, p in (("a", pa), ("b", pb)):
-            if p.kind == "cylinder" and p.target not in names:
-                raise TwinInputError(f"cylinder {p.target!r} is not declared", file=file,
+            if p.kind in declared and p.target not in declared[p.kind]:
+                raise TwinInputError(f"{p.kind} {p.target!r} is not declared", file=file,
                                      field=f"{where}.{key}",
-                                     expected=f"one of {sorted(names)} ([[circuit.cylinder]])")
-            if p.kind == "motor" and p.target not in motor_names:
-                raise TwinInputError(f"motor {p.target!r} is not declared", file=file,
-                                     field=f"{where}.{key}",
-                                     expected=f"one of {sorted(motor_names)} ([[circuit.motor]])")
+                                     expected=f"one of {sorted(declared[p.kind])} "
+                                              f"([[circuit.{p.kind}]])")
         sections.append(SectionSpec(str(se["name"]), pa, pb))
     if not sections:
         raise TwinInputError("no valve section", file=file, field="circuit.section",
