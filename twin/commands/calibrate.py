@@ -70,8 +70,9 @@ def execute(args: argparse.Namespace) -> int:
     check_engine_rpm(args.engine_rpm)
     scenario = load_scenario(args.scenario) if args.scenario else None
     base = Path(args.scenario).parent if args.scenario else None
+    overrides = parameter_overrides(scenario, args.scenario)
     pump, valve = pump_and_valve(scenario, base, args.pump, args.valve,
-                                 scenario_file=args.scenario)
+                                 scenario_file=args.scenario, overrides=overrides)
     protect = [args.field, args.mapping, args.scenario, pump.source.file, valve.params.file]
     if args.output:
         cal.check_outputs(names, args.output, protect=protect, force=args.force)
@@ -85,7 +86,7 @@ def execute(args: argparse.Namespace) -> int:
         try:
             cal.write_parameter_sets(result, pump, valve, args.output, protect=protect,
                                      force=args.force,
-                                     overrides=parameter_overrides(scenario, args.scenario))
+                                     overrides=overrides)
         except TwinInputError:
             _report(result, args.json)  # a fit that took minutes is shown even so
             raise
