@@ -86,7 +86,7 @@ def bench_rigs(quick: bool) -> None:
 
 def bench_radau_vs_cvodes() -> None:
     params = pump_rigs._pump_params(None).replace(fc__preload_shift=0.0)
-    fc, oil = params.fc, pump_rigs._oil()
+    fc, oil = params.fc, pump_rigs.load_oil()
     q_in = 10 * 1e-3 / 60
     model = pump_rigs._fc_manifold_model(fc, oil, q_in, pump_rigs.BENCH, 4.3e-3)
     x0 = pump_rigs._fc_initial(fc, oil, q_in, 4.3e-3, 5e5)

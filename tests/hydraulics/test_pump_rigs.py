@@ -156,7 +156,7 @@ def test_cvodes_and_radau_agree():
     from twin.bench.integrate import integrate
     from twin.bench.parameters import rig_pump
     params = rig_pump(None).replace(fc__preload_shift=0.0)
-    fc, oil = params.fc, pump_rigs._oil()
+    fc, oil = params.fc, pump_rigs.load_oil()
     q_in = 10 * 1e-3 / 60
     model = pump_rigs._fc_manifold_model(fc, oil, q_in, pump_rigs.BENCH, 4.3e-3)
     x0 = pump_rigs._fc_initial(fc, oil, q_in, 4.3e-3, 5e5)

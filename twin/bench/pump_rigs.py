@@ -63,10 +63,6 @@ class Bench:
 BENCH = Bench()
 
 
-def _oil() -> Oil:
-    return load_oil()
-
-
 # ---------------------------------------------------------------------------------------
 # energy bookkeeping
 # ---------------------------------------------------------------------------------------
@@ -173,7 +169,7 @@ def fc_steady(q_in_lpm: float = 10.0, x_mm: float = 4.2, t_end_s: float = 3.0,
     """Steady test of the FC (§6.3.3, Fig. 7.1): the load throttle is trimmed until the
     spool rests at ``x_mm``; returns ``dp_bar`` (P - LS) and ``q_out_lpm`` (line I)."""
     params = rig_pump(params_file, param_sets).replace(fc__preload_shift=0.0)  # bench setting R
-    fc, oil, bench = params.fc, _oil(), BENCH
+    fc, oil, bench = params.fc, load_oil(), BENCH
     q_in = q_in_lpm * LPM
     model = _fc_manifold_model(fc, oil, q_in, bench, x_mm * MM)
     x0 = _fc_initial(fc, oil, q_in, x_mm * MM, bench.vl1_setting)
@@ -235,7 +231,7 @@ def fc_step(load_bar: float = 120.0, q_in_lpm: float = 10.0, base_bar: float = 3
     rise = rise_ms * 1e-3
     _check_step_fits(t_step_s, t_hold_s, rise, t_end_s)
     params = rig_pump(params_file, param_sets).replace(fc__preload_shift=0.0)
-    fc, oil, bench = params.fc, _oil(), BENCH
+    fc, oil, bench = params.fc, load_oil(), BENCH
     q_in = q_in_lpm * LPM
 
     def load(t):
@@ -320,7 +316,7 @@ def pump_destroke(speed_rpm: float = 1000.0, p_s_bar: float = 135.0, ramp_bar_s:
     tank by the 1 mm restrictor; the outlet held at ``p_s`` by the bench relief. The
     result is ``p_act_bar``: the peak control pressure reached before the swash has left
     21 deg by ``threshold_deg`` (the value read at the moment the plate starts to move)."""
-    params, oil, bench = rig_pump(params_file, param_sets), _oil(), BENCH
+    params, oil, bench = rig_pump(params_file, param_sets), load_oil(), BENCH
     pump = MVP60(params, oil, regulator="none")
     sw = params.swash
     p_s = p_s_bar * BAR
@@ -435,7 +431,7 @@ def pump_frequency(mode: str = "destroke", freq_hz: float = 1.0, speed_rpm: floa
     if mode not in ("destroke", "stroke"):
         raise TwinInputError(f"unknown mode {mode!r}", field="--mode",
                              expected="destroke or stroke")
-    params, oil, bench = rig_pump(params_file, param_sets), _oil(), BENCH
+    params, oil, bench = rig_pump(params_file, param_sets), load_oil(), BENCH
     pump = MVP60(params, oil)
     speed = speed_rpm * RPM
     a_dcv = c.orifice_area_circle(bench.dcv_diameter)
@@ -538,7 +534,7 @@ def pump_standby(speed_rpm: float = 1000.0, t_end_s: float = 8.0, p_ls_bar: floa
     swing); ``standby_static_bar``: the same from :func:`regulated_point` (rates zero);
     ``floor_bar``: :func:`standby_floor`, below which no FC setting can go;
     ``margin_at_load_bar``: P - LS while regulating at ``p_ls_bar``."""
-    params, oil = rig_pump(params_file, param_sets), _oil()
+    params, oil = rig_pump(params_file, param_sets), load_oil()
     speed = speed_rpm * RPM
     traj = standby_run(params, oil, speed, t_end_s)
     last = traj.t >= t_end_s - 1.0
