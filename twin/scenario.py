@@ -404,9 +404,9 @@ def pump_and_valve(scenario: Scenario | None = None, base: Path | None = None,
 
 
 def parameter_overrides_of(sc: Scenario | None) -> dict[str, Any]:
-    """A scenario's ``[circuit] pump_overrides``/``valve_overrides`` and ``[machine]
-    overrides`` as given (after any ``--set``), by file; empty without any (what a log
-    records, twin.io.topics.override_attachment)."""
+    """A scenario's ``[circuit] pump_overrides``/``valve_overrides``/``swing_overrides``
+    and ``[machine] overrides`` as given (after any ``--set``), by file; empty without any
+    (what a log records, twin.io.topics.override_attachment)."""
     if sc is None:
         return {}
     entries = {"pump": sc.circuit.pump_overrides, "valve": sc.circuit.valve_overrides,

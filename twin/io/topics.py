@@ -169,7 +169,7 @@ def excavator_topics(*, joints: Sequence[str], cylinders: Sequence[str],
     return topics
 
 #: the log attachment with the values a run changed in its parameter files (by file: pump,
-#: valve, machine; entries as the scenario wrote them), beside the files' own text
+#: valve, swing, machine; entries as the scenario wrote them), beside the files' own text
 PARAMETER_OVERRIDES = "parameter_overrides.json"
 
 
@@ -183,7 +183,7 @@ def override_attachment(entries: Mapping[str, Any]) -> dict[str, tuple[str, byte
 
 
 def recorded_overrides(attachments: Mapping[str, Any], file: str) -> dict[str, Any]:
-    """The entries of one parameter file (``pump``, ``valve``, ``machine``) a log's
+    """The entries of one parameter file (``pump``, ``valve``, ``swing``, ``machine``) a log's
     :data:`PARAMETER_OVERRIDES` records (``attachments``: name -> an object with ``data``
     bytes); empty without the record or for one that cannot be read."""
     record = attachments.get(PARAMETER_OVERRIDES)
