@@ -1103,17 +1103,24 @@ class _Stats:
             "realtime_factor": s.t / wall if wall > 0 else float("inf"),
         }
         figures |= {f"p_peak_{k.replace('.', '_')}_bar": v / 1e5 for k, v in self.peaks.items()}
-        figures |= fuel_figures(model.fuel, e.fuel, e.shaft, s.t, cycle, self.fill_max_m3,
-                                self.fill_max_kg)
+        dumped = s.contact.fill.dumped if s.contact is not None else 0.0
+        dumped_kg = dumped * s.contact.fill.soil.density if s.contact is not None else 0.0
+        figures |= {"bucket_dumped_m3": dumped, "bucket_dumped_kg": dumped_kg}
+        figures |= fuel_figures(model.fuel, e.fuel, e.shaft, s.t, cycle, dumped, dumped_kg)
         return RunSummary(figures, groups, status)
 
 
 def fuel_figures(fuel: pm.FuelParams, e_fuel: float, e_shaft: float, t_end: float,
-                 cycle_time: float, fill_m3: float, fill_kg: float) -> dict[str, float]:
+                 cycle_time: float, moved_m3: float, moved_kg: float) -> dict[str, float]:
     """The summary's fuel and productivity figures from the fuel's chemical energy
     ``e_fuel`` and the pump shaft work ``e_shaft`` (J) over ``t_end`` (s): fuel burnt, its
-    mean rate, fuel per kWh into the pump shaft, and with a bucket fill the productivity
-    (fill per cycle time) and the fuel per tonne moved. NaN where undefined."""
+    mean rate, fuel per kWh into the pump shaft, and with material moved (``moved_m3`` bank
+    m^3, ``moved_kg``: what the bucket dumped above ground) the productivity (moved per
+    cycle time, bank m^3/h) and the fuel per tonne moved. NaN where undefined.
+
+    Material that stays in the bucket, or falls back into the trench, is not moved: the
+    largest fill would count a bucket that never empties as a full one, and a run of several
+    cycles as one."""
     nan = float("nan")
     kg = e_fuel / fuel.lower_heating_value_j_kg
     litres = fuel.litres(e_fuel)
@@ -1124,9 +1131,9 @@ def fuel_figures(fuel: pm.FuelParams, e_fuel: float, e_shaft: float, t_end: floa
         "fuel_rate_l_h": litres / t_end * 3600.0 if t_end > 0 else nan,
         "fuel_per_shaft_kwh_g": kg * 1e3 / (e_shaft / 3.6e6) if e_shaft > 0 else nan,
     }
-    if fill_kg > 0 and cycle_time > 0:
-        out["productivity_m3_h"] = fill_m3 / cycle_time * 3600.0
-        out["fuel_per_t_g"] = kg * 1e3 / (fill_kg / 1e3)
+    if moved_kg > 0 and cycle_time > 0:
+        out["productivity_m3_h"] = moved_m3 / cycle_time * 3600.0
+        out["fuel_per_t_g"] = kg * 1e3 / (moved_kg / 1e3)
     return out
 
 

@@ -94,3 +94,25 @@ def test_an_engine_built_in_python_without_a_fuel_line_burns_the_bundled_one():
                       q0=built.q0)
     assert model.fuel == pm.load_prime_mover().fuel
     assert simulate(model, duration=0.01)[1].figures["e_fuel_kj"] > 0
+
+
+def test_productivity_counts_what_the_bucket_dumped_not_its_largest_fill():
+    """A bucket that fills to 0.1 m3 and dumps 0.05 m3 of it moved 0.05 m3: productivity and
+    fuel per tonne come from the dumped material (the bundled dig's former dump kept 62 % of
+    its load, and the largest fill counted it as moved)."""
+    dig = bundled_path("scenarios", "dig-clay-1500rpm.toml")
+    model = TwinModel.from_scenario(load_scenario(dig), str(dig), compile=False)
+
+    def ledger(s):  # the bucket in the air: set the ledger by hand (0.1 m3 fits at its tilt)
+        if s.t > 0.1:
+            s.contact.fill.volume, s.contact.fill.dumped = 0.1, 0.05
+
+    _, summary = simulate(model, on_sample=ledger, duration=0.3)
+    f = summary.figures
+    assert f["bucket_fill_m3"] == pytest.approx(0.1, rel=1e-12)
+    assert f["bucket_dumped_m3"] == pytest.approx(0.05, rel=1e-12)
+    assert f["cycle_time_s"] > 0.1
+    assert f["productivity_m3_h"] == pytest.approx(0.05 / f["cycle_time_s"] * 3600, rel=1e-12)
+    tonnes = f["bucket_dumped_kg"] / 1e3
+    assert f["bucket_dumped_kg"] == pytest.approx(f["bucket_fill_kg"] / 2, rel=1e-12)
+    assert f["fuel_per_t_g"] == pytest.approx(f["fuel_g"] / tonnes, rel=1e-12)
