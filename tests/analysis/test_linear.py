@@ -234,6 +234,17 @@ def test_twin_modes_freqs_without_a_response_is_one_line(capsys):
                                        "well)\n")
 
 
+@pytest.mark.parametrize("text", ["", " "])
+def test_twin_modes_an_empty_freqs_list_is_one_line(capsys, text):
+    """--freqs-hz "" fell back to the default frequencies without a word."""
+    argv = ["modes", "--at-s", "0.5", "--response", "boom.pilot:boom.speed", "--freqs-hz", text]
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err == ("twin modes: --freqs-hz: an empty list (expected a comma-separated "
+                            "list of frequencies in Hz > 0, e.g. 0.5,1,2)\n")
+
+
 def test_twin_modes_a_run_that_diverges_names_the_scenario(capsys, monkeypatch):
     """twin run names the scenario of a diverged run; twin modes did not."""
     import twin.cosim

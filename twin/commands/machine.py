@@ -93,8 +93,11 @@ def execute(args: argparse.Namespace) -> int:
 def _fall_options(args: argparse.Namespace) -> None:
     """The demo fall's options, defaults filled in; any of them without ``--demo-fall`` is
     refused (``twin machine --duration 2`` printed the facts as if it had not been given)."""
-    given = [f"--{name}" for name in (*FALL_DEFAULTS, "force") if getattr(args, name)
-             not in (None, False)]
+    # a value option is given when it is not None: 0.0 == False made ``--duration 0`` read
+    # as absent; the flag is given when it is True
+    given = [f"--{name}" for name in FALL_DEFAULTS if getattr(args, name) is not None]
+    if args.force is True:
+        given.append("--force")
     if given and args.demo_fall is None:
         raise TwinInputError("is an option of the demo fall", field=given[0],
                              expected="--demo-fall OUT.json as well")

@@ -57,7 +57,8 @@ def execute(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.share) and 0.0 < args.share <= 1.0):
         raise TwinInputError(f"share {args.share:g}", field="--share", expected="0 < share <= 1")
     pairs = [_pair(text) for text in args.response]
-    freqs = _freqs(args.freqs_hz or DEFAULT_FREQS_HZ)
+    # not ``or``: an empty --freqs-hz is given, and refused, not the default
+    freqs = _freqs(DEFAULT_FREQS_HZ if args.freqs_hz is None else args.freqs_hz)
     if args.freqs_hz is not None and not pairs:  # else silently ignored
         raise TwinInputError("frequencies without a --response", field="--freqs-hz",
                              expected="--response INPUT:OUTPUT as well")
@@ -100,14 +101,19 @@ def _pair(text: str) -> tuple[str, str]:
     return inp, outp
 
 
+#: what --freqs-hz takes, for its errors
+FREQS_EXPECTED = "a comma-separated list of frequencies in Hz > 0, e.g. 0.5,1,2"
+
+
 def _freqs(text: str) -> list[float]:
+    if not text.strip():
+        raise TwinInputError("an empty list", field="--freqs-hz", expected=FREQS_EXPECTED)
     try:
         freqs = [float(f) for f in text.split(",")]
     except ValueError:
         freqs = []
     if not freqs or not all(math.isfinite(f) and f > 0.0 for f in freqs):
-        raise TwinInputError(f"{text!r}", field="--freqs-hz",
-                             expected="comma-separated frequencies > 0 Hz, e.g. 0.5,1,2")
+        raise TwinInputError(f"{text!r}", field="--freqs-hz", expected=FREQS_EXPECTED)
     return freqs
 
 

@@ -83,7 +83,8 @@ def execute(args: argparse.Namespace) -> int:
         make_folder(log_dir, field="--logs")
     # a worker per case at most, on every backend: a LocalCluster starts all of its workers
     # at once (~1 s of imports each and the memory of CasADi and Pinocchio)
-    workers = min(args.workers or os.cpu_count() or 1, len(cases))
+    wanted = args.workers if args.workers is not None else os.cpu_count() or 1
+    workers = min(wanted, len(cases))
     backend = _backend_name(address, workers)
     start = time.perf_counter()
     rows, interrupted = _run(cases, str(path), address, workers,
