@@ -104,6 +104,13 @@ def test_missing_file_and_bad_toml(tmp_path):
         load_params(write(tmp_path, "x = = 1"), SCHEMA)
 
 
+def test_a_directory_is_named_as_one(tmp_path):
+    """A folder where a parameter file goes was "cannot read (Is a directory)"."""
+    with pytest.raises(TwinInputError) as err:
+        load_params(tmp_path, SCHEMA)
+    assert str(err.value) == f"{tmp_path}: is a directory (expected a TOML file)"
+
+
 def test_pump_leak_diameter_has_a_maximum(tmp_path):
     """A 700 mm leakage orifice was accepted: there was no maximum."""
     from twin.hydraulics.pump import load_pump

@@ -295,8 +295,9 @@ def parse_params(doc: Mapping[str, Any], schema: Mapping[str, Spec], *, file: st
     return ParamSet(name or meta.get("title", Path(file).stem), values, sources, file, text, meta)
 
 
-def read_input_text(path: str | Path) -> str:
-    """The text of an input file, or a TwinInputError naming it (missing, unreadable)."""
+def read_input_text(path: str | Path, *, expected: str = "a file") -> str:
+    """The text of an input file, or a TwinInputError naming it (missing, a directory,
+    unreadable); ``expected``: what kind of file the path should name ("a TOML file")."""
     path = Path(path)
     try:
         return path.read_text()
@@ -305,12 +306,16 @@ def read_input_text(path: str | Path) -> str:
     except UnicodeDecodeError:
         raise TwinInputError("not a text file", file=path) from None
     except OSError as exc:
+        # a folder (IsADirectoryError here, PermissionError on Windows): say so, not the
+        # operating system's "cannot read (Is a directory)"
+        if path.is_dir():
+            raise TwinInputError("is a directory", file=path, expected=expected) from None
         raise TwinInputError(f"cannot read ({exc.strerror})", file=path) from None
 
 
 def read_toml(path: str | Path) -> tuple[str, dict[str, Any]]:
     """Text and parsed document of a TOML input file (TwinInputError if it is not TOML)."""
-    text = read_input_text(path)
+    text = read_input_text(path, expected="a TOML file")
     try:
         return text, tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

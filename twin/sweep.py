@@ -55,6 +55,10 @@ _QUANTITY = re.compile(r"^[-+]?[0-9.]+(?:[eE][-+]?[0-9]+)?\s+[^\s,\"'\[\]{}=#][^
 #: a parameter file a scenario field names (``circuit.swing_drive=my_drive.toml``,
 #: ``../sets/mvp60.toml``): a path without spaces or quotes that ends in .toml
 _TOML_FILE = re.compile(r"^[\w\-./~]+\.toml$")
+#: any other path with a slash (``/some/dir``, ``sets/mvp60``), not beginning with a digit
+#: (``1/2`` is no path): a string, which the field's file reader then checks ("is a
+#: directory", "file not found"), not "cannot read the value"
+_PATH = re.compile(r"^(?!\d)[\w\-.~]*/[\w\-./~]*$")
 
 
 @dataclass(frozen=True)
@@ -136,8 +140,9 @@ def _split_values(rhs: str, where: str) -> list[str]:
 
 
 def _bare_string(text: str) -> bool:
-    """Whether ``text`` is a string without quotes: a bare word, a quantity, a .toml file."""
-    return any(p.match(text) for p in (_BARE_WORD, _QUANTITY, _TOML_FILE))
+    """Whether ``text`` is a string without quotes: a bare word, a quantity, a .toml file,
+    a path."""
+    return any(p.match(text) for p in (_BARE_WORD, _QUANTITY, _TOML_FILE, _PATH))
 
 
 def _scalar(text: str, where: str) -> Any:

@@ -251,7 +251,8 @@ def test_duration_flag_is_held_to_the_scenario_bounds(tmp_path, monkeypatch, cap
 
 @pytest.mark.parametrize("source,old,new,field,file", [
     (TABLE, "[circuit]\n", '[circuit]\npump = "nope.toml"\n', "circuit.pump", "nope.toml"),
-    (TABLE, "[circuit]\n", '[circuit]\npump = "."\n', "circuit.pump", "cannot read"),
+    (TABLE, "[circuit]\n", '[circuit]\npump = "."\n', "circuit.pump",
+     "is a directory (expected a TOML file)"),
     (TABLE, "[circuit]\n", '[circuit]\nvalve = "nope.toml"\n', "circuit.valve", "nope.toml"),
     (TABLE, "[circuit]\n", '[machine]\nurdf = "nope.urdf"\n\n[circuit]\n', "machine.urdf",
      "nope.urdf"),
@@ -364,6 +365,23 @@ def test_set_overrides_a_scenario_field_and_the_log_records_it(tmp_path):
     assert log.channels("/pump")["shaft_speed_rad_s"][-1] == pytest.approx(1500 * math.pi / 30)
     assert log.metadata["overrides"] == "engine.speed_rpm=1500"
     assert log.attachments["overrides.txt"].data == b"--set engine.speed_rpm=1500\n"
+
+
+@pytest.mark.parametrize("key, kind", [("engine.params", "TOML"), ("circuit.pump", "TOML"),
+                                       ("circuit.valve", "TOML"), ("machine.urdf", "URDF")])
+@pytest.mark.parametrize("quote", ["", '"'])
+def test_set_naming_a_directory_says_so(tmp_path, capsys, key, kind, quote):
+    """--set engine.params=/some/dir was "cannot read the value" (a bare path that does not
+    end in .toml), quoted "cannot read (Is a directory)"."""
+    folder = tmp_path / "sets"
+    folder.mkdir()
+    argv = ["run", str(TABLE), "-o", str(tmp_path / "o.mcap"), "--duration-s", "0.05",
+            "--set", f"{key}={quote}{folder}{quote}"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert err.endswith(f": {key}: {folder}: is a directory (expected a {kind} file)\n")
+    assert [p.name for p in tmp_path.iterdir()] == ["sets"]  # nothing written
 
 
 @pytest.mark.parametrize("sets, words", [

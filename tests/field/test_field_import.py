@@ -271,7 +271,7 @@ def test_mapping_errors_name_file_and_entry(tmp_path):
 
 def test_mapping_that_is_a_directory_is_one_line(tmp_path):
     """IsADirectoryError traceback in import, compare and replay."""
-    with pytest.raises(TwinInputError, match="cannot read"):
+    with pytest.raises(TwinInputError, match=r"is a directory \(expected a TOML file\)"):
         load_mapping(tmp_path)
 
 

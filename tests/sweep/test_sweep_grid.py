@@ -39,6 +39,15 @@ def test_a_parameter_file_name_is_a_string_without_quotes():
         "circuit.pump": "sets/mvp60.toml"}
 
 
+def test_a_path_is_a_string_without_quotes():
+    """``--set engine.params=/some/dir`` was "cannot read the value": a path that does not
+    end in .toml is a string too, for the field's file reader to check."""
+    axis = parse_axis("engine.params=/some/dir,sets/mvp60,~/x,./y/")
+    assert axis.values == ("/some/dir", "sets/mvp60", "~/x", "./y/")
+    with pytest.raises(TwinInputError, match="cannot read the value '1/2'"):
+        parse_axis("engine.speed_rpm=1/2")  # a fraction, not a path
+
+
 @pytest.mark.parametrize("text,says", [
     ("engine.speed_rpm", "needs KEY=V1,V2"),
     ("=1,2", "needs KEY=V1,V2"),

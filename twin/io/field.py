@@ -427,7 +427,8 @@ def load_mapping(path: str | Path) -> Mapping:
     """Read a mapping file (TOML, see the module docstring)."""
     path = Path(path)
     where = str(path)
-    text = read_input_text(path)  # missing, a directory, unreadable: one line naming it
+    # missing, a directory, unreadable: one line naming it
+    text = read_input_text(path, expected="a TOML file")
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

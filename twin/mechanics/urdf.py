@@ -91,7 +91,7 @@ def _check_tree(root: ET.Element, file: Path) -> dict[str, float]:
 def load_urdf(path: str | Path) -> tuple[pin.Model, dict[str, float]]:
     """Pinocchio model (base fixed to the world) and link masses of a URDF file."""
     path = Path(path)
-    text = read_input_text(path)
+    text = read_input_text(path, expected="a URDF file")
     try:
         root = ET.fromstring(text)
     except ET.ParseError as exc:
