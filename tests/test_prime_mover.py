@@ -86,3 +86,40 @@ def test_no_fuel_on_overrun_and_the_ideal_engine_holds_with_its_friction():
     assert fuel_power(-50.0, W1000, P.fuel) == 0.0  # the pump motors the engine: fuel cut
     # an ideal-speed engine delivers the pump's torque and its auxiliaries' (12 N m at speed)
     assert holding_torque(100.0, W1000, P) == pytest.approx(112.0, abs=1e-9)
+
+
+def _engine_without_fuel(tmp_path):
+    """The bundled engine.toml without its [fuel] table (its comment block and keys)."""
+    from twin.resources import data_path
+
+    text = data_path("engine.toml").read_text()
+    head, _, rest = text.partition("\n# Fuel: a Willans line")
+    path = tmp_path / "old-engine.toml"
+    path.write_text(head + "\n" + rest[rest.index("[meta]"):])
+    return path
+
+
+def test_an_engine_file_without_its_fuel_table_says_so(tmp_path):
+    """A file without [fuel] (written before the Willans line) got "fuel.indicated_efficiency:
+    missing parameter", as if one key had been forgotten."""
+    from twin.errors import TwinInputError
+
+    path = _engine_without_fuel(tmp_path)
+    with pytest.raises(TwinInputError) as err:
+        load_prime_mover(path)
+    assert str(err.value) == (
+        f"{path}: [fuel]: missing table (expected the Willans-line fuel parameters "
+        "(indicated_efficiency, loss_torque, lower_heating_value, density) as in the bundled "
+        "engine.toml)")
+
+
+def test_a_fuel_table_with_a_key_missing_names_the_key(tmp_path):
+    from twin.errors import TwinInputError
+    from twin.resources import data_path
+
+    text = data_path("engine.toml").read_text()
+    line = next(ln for ln in text.splitlines() if ln.startswith("density = "))
+    path = tmp_path / "e.toml"
+    path.write_text(text.replace(line + "\n", ""))
+    with pytest.raises(TwinInputError, match=r"e\.toml: fuel\.density: missing parameter"):
+        load_prime_mover(path)
