@@ -31,6 +31,21 @@ def test_the_result_has_the_summary_and_named_channels(short_run):
     assert "/cylinder/boom" in r.topics and np.all(np.isfinite(pump["p_s_pa"]))
 
 
+def test_the_summary_holds_plain_values_and_none_where_json_has_null(short_run):
+    """The summary held numpy floats and NaN where ``twin run --json`` prints null: it is
+    now the JSON's values (one conversion, twin.jsonvalues)."""
+    import json
+
+    from twin.commands import jsonout
+
+    summary = short_run.summary
+    assert {type(v) for v in summary.values()} <= {float, int, str, bool, type(None)}
+    # no cylinder reaches 5 mm/s in 0.2 s: no samples "while moving", null in the JSON
+    assert summary["fc_dp_mean_bar"] is None
+    assert type(summary["p_peak_bar"]) is float and summary["p_peak_bar"] > 0.0
+    assert json.loads(jsonout.dumps(summary)) == summary  # NaN would differ from itself
+
+
 def test_the_result_linearises_at_its_end(short_run):
     lin = short_run.linearise()
     assert lin.t_s == pytest.approx(0.2)

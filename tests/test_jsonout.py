@@ -1,4 +1,4 @@
-"""Strict JSON for --json (twin.commands.jsonout)."""
+"""Strict JSON for --json (twin.commands.jsonout) and its values (twin.jsonvalues)."""
 
 import json
 import math
@@ -6,6 +6,7 @@ import math
 import numpy as np
 
 from twin.commands import jsonout
+from twin.jsonvalues import json_values
 
 
 def test_non_finite_numbers_become_null_at_any_depth():
@@ -20,3 +21,12 @@ def test_non_finite_numbers_become_null_at_any_depth():
 def test_finite_values_are_unchanged():
     obj = {"x_mm": 4.7, "n": [0, 1e-300, -2.5e300]}
     assert jsonout.dumps(obj, indent=1) == json.dumps(obj, indent=1)
+
+
+def test_numpy_values_become_plain_python_values():
+    """np.float64 is a float subclass: it stayed an np.float64 (the API's summary held them)."""
+    got = json_values({"a": np.float64(2.5), "b": np.int64(3), "c": np.bool_(True),
+                       "d": (np.float32(0.5), np.float64("inf")), "e": np.arange(2)})
+    assert got == {"a": 2.5, "b": 3, "c": True, "d": [0.5, None], "e": [0, 1]}
+    assert [type(got[k]) for k in "abc"] == [float, int, bool]
+    assert type(got["d"][0]) is float and [type(v) for v in got["e"]] == [int, int]

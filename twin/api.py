@@ -17,6 +17,11 @@ What ``twin run`` does, as one call that returns an object instead of printing::
     b = bench("pump-standby", t_end_s=3.0, sets=["fc.preload_shift=-0.2 mm"])
     b.scalars["standby_bar"], b.series["p_s"]   # the figures and time series of twin bench
 
+``summary`` holds what ``twin run --json`` prints: plain Python floats, ints and strings,
+and None where the JSON has null (a figure the run could not compute, e.g. no samples while
+moving), never numpy scalars or NaN (one conversion for both,
+:func:`twin.jsonvalues.json_values`).
+
 ``overrides`` are scenario fields by their dotted path (as ``twin sweep --set``), validated
 like the file itself. The run is logged to ``log`` (an MCAP file, as ``twin run -o``, the
 overrides recorded as ``twin run --set`` records them), or to a temporary file that lives as
@@ -39,7 +44,10 @@ DEFAULT_SCENARIO = "dig-clay-1500rpm.toml"
 @dataclass
 class RunResult:
     """A finished run: its summary, the log read back, and the model and final state (for
-    :meth:`linearise` or further study)."""
+    :meth:`linearise` or further study).
+
+    ``summary``: the figures of ``twin run --json``, as plain Python values (float, int,
+    str; None where the JSON has null)."""
 
     summary: dict[str, Any]
     log: Any  # twin.io.reader.RunLog
@@ -85,6 +93,7 @@ def run(scenario: str | Path | None = None, *, duration_s: float | None = None,
     from twin.cosim import TwinModel, simulate  # noqa: PLC0415
     from twin.io.reader import RunLog  # noqa: PLC0415
     from twin.io.sim_log import RunRecorder  # noqa: PLC0415
+    from twin.jsonvalues import json_values  # noqa: PLC0415
     from twin.outputs import check_output, written_atomically  # noqa: PLC0415
     from twin.scenario import checked_duration, parse_scenario, scenario_document  # noqa: PLC0415
     from twin.sweep import override_texts, with_values  # noqa: PLC0415
@@ -109,7 +118,7 @@ def run(scenario: str | Path | None = None, *, duration_s: float | None = None,
             recorder.close("failed")
             raise
         recorder.close(summary.status)
-    return RunResult(summary.to_json(), RunLog.open(log_path), model, state, tmp)
+    return RunResult(json_values(summary.to_json()), RunLog.open(log_path), model, state, tmp)
 
 
 def bench(name: str, *, sets: Sequence[str] = (), params_file: str | Path | None = None,
