@@ -62,7 +62,7 @@ from twin.mechanics.machine_data import machine_data_schema
 from twin.motion.operator import FlowGain, TrackingOperator, ValveTableOperator
 from twin.motion.trajectory import QuinticTrajectory
 from twin.params import parse_overrides
-from twin.results import MOVING_SPEED_M_S, MOVING_SWING_RAD_S
+from twin.results import machine_moving
 from twin.scenario import (
     FUNCTIONS,
     ParameterOverrides,
@@ -1057,8 +1057,9 @@ class _Stats:
         for k, p in zip(self._peak_keys, y[self._peak_at].tolist(), strict=True):
             if p > peaks[k]:
                 peaks[k] = p
-        if max(abs(v) for v in s.u[model.u_speed_cyl].tolist()) > MOVING_SPEED_M_S or (
-                model.swing_drive and abs(s.u[model.u_swing_speed]) > MOVING_SWING_RAD_S):
+        # the swing rate the log's /joints holds for this sample (u holds the step's start)
+        swing = s.mech.v.item(model.swing_iv) if model.swing_drive else None
+        if machine_moving(s.u[model.u_speed_cyl].tolist(), swing):  # twin report's rule too
             self.dp_sum += y[model.i_dp_margin]
             self.dp_n += 1
             self.t_move[0] = min(self.t_move[0], s.t)

@@ -6,7 +6,7 @@ Channels are stored in SI. ``edge_dict`` converts to the units engineers read
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -25,6 +25,19 @@ _SUFFIX = {"bar": "bar", "l/min": "lpm", "mm": "mm", "deg": "deg", "rpm": "rpm",
 MOVING_SPEED_M_S = 5e-3
 #: rad/s: the swing counts as moving above this rate (5 mm/s at 5 m reach)
 MOVING_SWING_RAD_S = 1e-3
+
+
+def machine_moving(cylinder_speeds_m_s: Iterable[Any], swing_rate_rad_s: Any = None) -> Any:
+    """Whether the machine moves: a cylinder faster than MOVING_SPEED_M_S, or the swing
+    (``swing_rate_rad_s``; None: not driven) faster than MOVING_SWING_RAD_S. The one rule of
+    the figures "while moving", for the run summary (one sample, floats: a bool, cheap
+    enough for every step) and twin report (arrays of samples: a mask)."""
+    moving = False  # | and not or: element-wise on arrays
+    for speed in cylinder_speeds_m_s:
+        moving = moving | (abs(speed) > MOVING_SPEED_M_S)
+    if swing_rate_rad_s is not None:
+        moving = moving | (abs(swing_rate_rad_s) > MOVING_SWING_RAD_S)
+    return moving
 
 
 def edge_name(name: str, si_unit: str) -> tuple[str, str]:

@@ -113,6 +113,64 @@ def test_the_figures_are_the_channels(table_run, table_report):
     assert figs["fill_final_m3"] == 0.0
 
 
+#: the swing alone, opened at 0.1 s: from ~0.22 s it turns faster than 1e-3 rad/s, the
+#: cylinders held (slower than 5 mm/s throughout)
+SWING_ALONE = """
+[engine]
+speed_rpm = 1500
+model = "ideal"
+
+[initial]
+boom_deg = 20.0
+arm_deg = 20.0
+bucket_deg = 20.0
+
+[operator]
+kind = "valve-table"
+
+[[operator.valve]]
+function = "swing"
+time_s = [0.0, 0.1, 0.1, 10.0]
+opening_pct = [0.0, 0.0, 100.0, 100.0]
+
+[run]
+duration_s = 0.4
+"""
+
+
+def test_a_swing_runs_moving_samples_are_the_summarys(tmp_path, monkeypatch):
+    """The report counted cylinder motion only, the run summary a moving swing too: on a
+    swing run the margin figures took other samples. One rule (twin.results.machine_moving)
+    now: the report's mask on the log is the summary's step by step."""
+    import twin.cosim
+    from twin.analysis.run_report import figures, moving_mask, pump_marks, read_channels
+    from twin.api import run
+    from twin.results import machine_moving
+
+    summary_says = []  # the summary's verdict at each step (the log's samples after t = 0)
+
+    def recorded(*args):
+        summary_says.append(bool(machine_moving(*args)))
+        return summary_says[-1]
+
+    monkeypatch.setattr(twin.cosim, "machine_moving", recorded)
+    scenario = tmp_path / "swing.toml"
+    scenario.write_text(SWING_ALONE)
+    r = run(scenario, log=tmp_path / "swing.mcap")
+    ch = read_channels(r.log)
+    moving = moving_mask(ch, ch.pump.time)
+    assert len(summary_says) == moving.size - 1 == 400
+    assert not moving[0] and moving[1:].tolist() == summary_says
+    cylinders = [np.abs(c["speed_m_s"]) > 5e-3 for c in ch.cylinders.values()]
+    assert not np.any(cylinders) and moving.sum() > 100  # the swing alone moves
+    figs = figures(ch, pump_marks(r.log))
+    assert figs["moving_samples"] == moving.sum()
+    assert figs["fc_dp_mean_moving_bar"] == pytest.approx(r.summary["fc_dp_mean_bar"],
+                                                          rel=1e-12)
+    t_moving = ch.pump.time[moving]
+    assert t_moving[-1] - t_moving[0] == pytest.approx(r.summary["cycle_time_s"], abs=1e-12)
+
+
 def test_settings_come_from_the_pump_parameter_set(table_report):
     settings = table_report[1]["settings"]
     assert settings["fc_open_mm"] == pytest.approx(3.87)  # -fc.meter_underlap, Table 7.1

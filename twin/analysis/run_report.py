@@ -16,8 +16,10 @@ the log that is a pump parameter file, else the packaged ``mvp60.toml``):
   control piston (3.87 mm, Table 7.1; §7.5.1 rounds it to 3.90 mm);
 - PC opening: ``-pc.meter_underlap``, the cut-off's P -> control edge (2.08 mm, Table 2.2;
   §7.5.1: 2.10 mm).
-The band around the margin is ±:data:`MARGIN_BAND_PA`; samples count as moving when a
-cylinder is faster than :data:`twin.results.MOVING_SPEED_M_S` (as the run summary's).
+The band around the margin is ±:data:`MARGIN_BAND_PA`; samples count as moving by the run
+summary's rule, :func:`twin.results.machine_moving`: a cylinder faster than
+:data:`~twin.results.MOVING_SPEED_M_S`, or in a run with the swing drive the swing faster
+than :data:`~twin.results.MOVING_SWING_RAD_S`.
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ from twin.analysis.report_folder import INDEX, fmt_figure, write_report_files
 from twin.errors import TwinInputError
 from twin.io import topics as tp
 from twin.io.reader import RunLog
-from twin.results import MOVING_SPEED_M_S, TimeSeries
+from twin.results import MOVING_SPEED_M_S, MOVING_SWING_RAD_S, TimeSeries, machine_moving
 from twin.units import BAR, MM
 
 #: Pa: half-width of the band around the pump margin counted as "at the margin" (the
@@ -79,6 +81,9 @@ class RunChannels:
     energy: TimeSeries | None
     soil: TimeSeries | None
     missing: list[str] = field(default_factory=list)
+    #: the swing joint's rate (``rate_rad_s``) in a run with the swing drive, else None
+    #: (without its drive the run summary does not count the swing either)
+    swing: TimeSeries | None = None
 
     @property
     def touched_soil(self) -> bool:
@@ -110,7 +115,8 @@ def read_channels(log: RunLog) -> RunChannels:
         raise TwinInputError(_no_topics_problem(log), file=log.path,
                              expected="a log written by twin run or twin replay, with "
                                       f"{', '.join(EXPECTED_TOPICS)}")
-    loaded = log.load(names)
+    swing_driven = tp.SWING_DRIVE in log.topics and tp.JOINTS in log.topics
+    loaded = log.load([*names, tp.JOINTS] if swing_driven else names)
     series = {t: loaded[t] for t in names}  # the log's order (boom, arm, bucket), not a set's
     cylinders = {t.removeprefix(tp.CYLINDER_PREFIX): s for t, s in series.items()
                  if t.startswith(tp.CYLINDER_PREFIX)}
@@ -121,7 +127,33 @@ def read_channels(log: RunLog) -> RunChannels:
              tp.ENERGY: tp.ENERGY in series, tp.SOIL: tp.SOIL in series}
     return RunChannels(series.get(tp.PUMP), cylinders, valves, series.get(tp.OPERATOR),
                        series.get(tp.ENERGY), series.get(tp.SOIL),
-                       missing=[t for t, ok in found.items() if not ok])
+                       missing=[t for t, ok in found.items() if not ok],
+                       swing=_swing_rate(loaded[tp.JOINTS], log) if swing_driven else None)
+
+
+def _swing_rate(joints: TimeSeries, log: RunLog) -> TimeSeries | None:
+    """The swing joint's rate from ``/joints`` (None if the log has no rate of it)."""
+    name = f"qd_{_swing_joint(log)}_rad_s"
+    if name not in joints:
+        return None
+    out = TimeSeries(joints.time)
+    out.add("rate_rad_s", joints[name], "rad/s")
+    return out
+
+
+def _swing_joint(log: RunLog) -> str:
+    """The swing joint's name: ``frames.swing_joint`` of the attached machine file, else
+    the bundled machine's "swing"."""
+    for name, attachment in log.attachments.items():
+        if not name.endswith(".toml"):
+            continue
+        try:
+            text = tomllib.loads(attachment.data.decode())["frames"]["swing_joint"]["text"]
+        except (UnicodeDecodeError, tomllib.TOMLDecodeError, KeyError, TypeError):
+            continue  # another file (scenario, pump, valve ...)
+        if isinstance(text, str):
+            return text
+    return "swing"
 
 
 def _drawn(topic: str) -> bool:
@@ -207,17 +239,21 @@ def fuel_litres(log: RunLog, e_fuel_kj: float | None) -> float | None:
 # -- figures -----------------------------------------------------------------------------
 
 def moving_mask(ch: RunChannels, time_s: np.ndarray) -> np.ndarray | None:
-    """Samples (on ``time_s``) where any cylinder is faster than MOVING_SPEED_M_S; None
-    without cylinders. Speeds logged on other times are interpolated onto ``time_s``."""
+    """Samples (on ``time_s``) where the machine moves, by the run summary's rule
+    (:func:`twin.results.machine_moving`: a cylinder, or the swing where driven); None
+    without cylinders. Channels logged on other times are interpolated onto ``time_s``."""
     if not ch.cylinders:
         return None
-    moving = np.zeros(time_s.size, dtype=bool)
-    for s in ch.cylinders.values():
-        speed = s["speed_m_s"]
-        if s.time.shape != time_s.shape or not np.array_equal(s.time, time_s):
-            speed = np.interp(time_s, s.time, speed)
-        moving |= np.abs(speed) > MOVING_SPEED_M_S
-    return moving
+    speeds = [_on(time_s, s, "speed_m_s") for s in ch.cylinders.values()]
+    swing = None if ch.swing is None else _on(time_s, ch.swing, "rate_rad_s")
+    return np.asarray(machine_moving(speeds, swing), dtype=bool)
+
+
+def _on(time_s: np.ndarray, series: TimeSeries, name: str) -> np.ndarray:
+    """Channel ``name`` of ``series`` on the times ``time_s``."""
+    if series.time.shape == time_s.shape and np.array_equal(series.time, time_s):
+        return series[name]
+    return np.interp(time_s, series.time, series[name])
 
 
 def margin_figures(dp_pa: np.ndarray, moving: np.ndarray, margin_pa: float,
@@ -378,7 +414,8 @@ img{{max-width:100%}}</style></head><body>
 <h1>Run report: <code>{esc(str(log.path))}</code></h1>
 <h2>Log</h2><table>{meta}</table>
 <h2>Figures (from the log's channels)</h2>
-<p>"moving": a cylinder faster than {MOVING_SPEED_M_S / MM:g} mm/s; the band is {band}
+<p>"moving": a cylinder faster than {MOVING_SPEED_M_S / MM:g} mm/s, or the swing (with its
+drive) faster than {MOVING_SWING_RAD_S:g} rad/s; the band is {band}
 (pump margin from {esc(marks.source)}). Energies are over the log (last minus first
 sample).</p><table>{table}</table>
 <h2>Settings marked on the plots</h2><table>{settings}</table>
