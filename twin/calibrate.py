@@ -44,7 +44,7 @@ import datetime as _dt
 import math
 import re
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -472,33 +472,12 @@ def rewrite_parameters(text: str, fitted: dict[str, tuple[float, float]], log_na
     ``fitted``: replay parameter name -> (SI estimate, SI sigma). Scalars keep their unit;
     an area scale multiplies the table's y values (sigma given in % of the table).
     """
-    import tomllib
-
-    doc = tomllib.loads(text)
     for name, (value, sigma) in fitted.items():
         spec = REPLAY_PARAMETERS[name]
-        if spec.set != set_name:
-            continue
-        key = spec.table_key if spec.is_scale else name
-        section, _, leaf = key.rpartition(".")
-        entry = doc
-        for part in key.split("."):
-            entry = entry[part]
-        begin, end = _entry_span(text, section, leaf)
-        if spec.is_scale:
-            y = ", ".join(_number(v * value) for v in entry["y"])
-            x = ", ".join(_number(v) for v in entry["x"])
-            source = (f"calibrated: {log_name}, {date}, {_plus_minus(100 * sigma, ' %')} "
-                      f"(area scale {value:.4g} on: {entry['source']})")
-            new = (f'{{ x = [{x}], x_unit = {_toml_string(entry["x_unit"])}, y = [{y}], '
-                   f'y_unit = {_toml_string(entry["y_unit"])}, source = {_toml_string(source)} }}')
-        else:
-            unit = entry["unit"]
-            sig = (sigma / (units.to_si(1.0, unit) - units.to_si(0.0, unit))
-                   if unit != "1" else sigma)
-            new = _inline_entry(entry, value, calibrated_source(log_name, date, sig, unit))
-        text = text[:begin] + new + text[end:]
-        doc = tomllib.loads(text)
+        if spec.set == set_name:
+            key = spec.table_key if spec.is_scale else name
+            text = _replace_entry(text, key, _fitted_entry, spec.is_scale, value, sigma,
+                                  log_name, date)
     return text
 
 
@@ -506,16 +485,36 @@ def rewrite_values(text: str, values: Mapping[str, tuple[Any, str]]) -> str:
     """The parameter file ``text`` with ``values`` (key -> (SI value, source), as a
     scenario's overrides give them: twin.params.parse_overrides) written in, each in the
     units the file gives it, with its source: the file then holds what was run."""
+    for key, (value, source) in values.items():
+        text = _replace_entry(text, key, _inline_entry, value, source)
+    return text
+
+
+def _replace_entry(text: str, key: str, new_entry: Callable[..., str], *args: Any) -> str:
+    """``text`` with the inline table of parameter ``key`` (dotted) replaced by
+    ``new_entry(entry, *args)``, ``entry`` the table it holds now (read from ``text``, so
+    an earlier replacement is seen); every other character stays."""
     import tomllib
 
-    for key, (value, source) in values.items():
-        entry = tomllib.loads(text)
-        for part in key.split("."):
-            entry = entry[part]
-        section, _, leaf = key.rpartition(".")
-        begin, end = _entry_span(text, section, leaf)
-        text = text[:begin] + _inline_entry(entry, value, source) + text[end:]
-    return text
+    entry: Any = tomllib.loads(text)
+    for part in key.split("."):
+        entry = entry[part]
+    section, _, leaf = key.rpartition(".")
+    begin, end = _entry_span(text, section, leaf)
+    return text[:begin] + new_entry(entry, *args) + text[end:]
+
+
+def _fitted_entry(entry: Mapping[str, Any], is_scale: bool, value: float, sigma: float,
+                  log_name: str, date: str) -> str:
+    """The entry of a fitted parameter (SI ``value`` and ``sigma``): a scalar in its unit,
+    or an area scale applied to the y values of the table (in its units)."""
+    if is_scale:
+        source = (f"calibrated: {log_name}, {date}, {_plus_minus(100 * sigma, ' %')} "
+                  f"(area scale {value:.4g} on: {entry['source']})")
+        return _entry_text(entry, (entry["x"], [v * value for v in entry["y"]]), source)
+    unit = entry["unit"]
+    sig = sigma / (units.to_si(1.0, unit) - units.to_si(0.0, unit)) if unit != "1" else sigma
+    return _inline_entry(entry, value, calibrated_source(log_name, date, sig, unit))
 
 
 def _inline_entry(entry: Mapping[str, Any], value: Any, source: str) -> str:
@@ -523,19 +522,32 @@ def _inline_entry(entry: Mapping[str, Any], value: Any, source: str) -> str:
     def shown(v: Any, unit: str) -> Any:
         return v if unit == "1" else units.from_si(v, unit)
 
-    src = _toml_string(source)
     if "x" in entry:  # a table: (x, y) in SI
-        x, y = (shown(np.asarray(a, float), entry[k]) for a, k in zip(
+        table = tuple(shown(np.asarray(a, float), entry[k]) for a, k in zip(
             value, ("x_unit", "y_unit"), strict=True))
-        return (f'{{ x = [{", ".join(_number(v) for v in x)}], x_unit = '
-                f'{_toml_string(entry["x_unit"])}, y = [{", ".join(_number(v) for v in y)}], '
-                f'y_unit = {_toml_string(entry["y_unit"])}, source = {src} }}')
+        return _entry_text(entry, table, source)
     unit = entry["unit"]
     if "values" in entry:
-        listed = ", ".join(_number(v) for v in shown(np.asarray(value, float), unit))
-        return f"{{ values = [{listed}], unit = {_toml_string(unit)}, source = {src} }}"
-    return (f"{{ value = {_number(shown(value, unit))}, unit = {_toml_string(unit)}, "
-            f"source = {src} }}")
+        return _entry_text(entry, shown(np.asarray(value, float), unit), source)
+    return _entry_text(entry, shown(value, unit), source)
+
+
+def _entry_text(entry: Mapping[str, Any], shown: Any, source: str) -> str:
+    """An inline table of the kind and units of ``entry`` (table, list or scalar) holding
+    ``shown``, given in those units (``(x, y)`` for a table)."""
+    def listed(values: Any) -> str:
+        return ", ".join(_number(v) for v in values)
+
+    src = _toml_string(source)
+    if "x" in entry:
+        x, y = shown
+        return (f'{{ x = [{listed(x)}], x_unit = {_toml_string(entry["x_unit"])}, '
+                f'y = [{listed(y)}], y_unit = {_toml_string(entry["y_unit"])}, '
+                f'source = {src} }}')
+    unit = _toml_string(entry["unit"])
+    if "values" in entry:
+        return f"{{ values = [{listed(shown)}], unit = {unit}, source = {src} }}"
+    return f"{{ value = {_number(shown)}, unit = {unit}, source = {src} }}"
 
 
 def output_targets(names: Sequence[str], out: str | Path) -> dict[str, Path]:
