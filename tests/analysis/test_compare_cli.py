@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from twin.cli import main
+from twin.errors import TwinInputError
 from twin.io import topics
 from twin.io.log import RunLogWriter
 
@@ -225,6 +226,20 @@ def test_a_pairing_the_run_cannot_give_is_named(tmp_path, capsys, pairing, run_k
     assert main(["compare", str(measured), str(run), "--channels", pairing]) == 2
     err = capsys.readouterr().err
     assert err.startswith(f"twin compare: {run}: --channels: {says}") and err.count("\n") == 1
+
+
+def test_traces_from_run_refuses_a_pairing_the_log_lacks(tmp_path):
+    """The library function itself refuses it (the command only checked before calling
+    it; a caller of traces_from_run got the pairing dropped silently)."""
+    from twin.analysis.compare import traces_from_run  # noqa: PLC0415
+    from twin.io.reader import RunLog  # noqa: PLC0415
+
+    log = RunLog.open(write_run_log(tmp_path / "run.mcap", duration=0.1))
+    assert set(traces_from_run(log, {"p_pump": "/pump/p_ctrl_pa"})) >= {"p_pump", "swash"}
+    with pytest.raises(TwinInputError) as err:
+        traces_from_run(log, {"swash": "/pump/swash_rad", "p_pump": "/nope/p_s_pa"})
+    assert str(err.value) == (f"{log.path}: --channels: p_pump=/nope/p_s_pa: the run log has "
+                              "no topic /nope (expected one of /pump)")
 
 
 def test_logs_that_do_not_overlap_are_named(tmp_path, capsys):

@@ -556,18 +556,23 @@ def traces_from_run(log: Any, overrides: Mapping[str, str] | None = None) -> dic
     """Traces of a run log (:class:`twin.io.reader.RunLog`) under canonical field names.
 
     Channels are paired through ``twin/data/field_channels.toml`` (``run = "/topic/field"``);
-    ``overrides`` maps a canonical name to another ``"/topic/field"``. Channels whose topic
-    or field the log lacks are left out.
+    ``overrides`` (``twin compare --channels CH=/topic/field``) maps a canonical name to
+    another ``"/topic/field"``: one the log lacks is a :class:`TwinInputError` (it was left
+    out silently, the message then was "no channel in common"). Channels of the table whose
+    topic or field the log lacks are left out.
     """
     from twin.io.field import channel_table
 
+    for name, where in (overrides or {}).items():
+        missing = _missing_field(log, where)
+        if missing:
+            problem, expected = missing
+            raise TwinInputError(f"{name}={where}: {problem}", file=log.path,
+                                 field="--channels", expected=expected)
     wanted = {c.name: c.run for c in channel_table().values() if c.run}
     wanted.update(overrides or {})
-    located = {}
-    for name, path in wanted.items():
-        topic, _, fname = path.rpartition("/")
-        if topic in log.topics and fname in log.topics[topic].names:
-            located[name] = (topic, fname)
+    located = {name: _topic_and_field(path) for name, path in wanted.items()
+               if not _missing_field(log, path)}
     series = log.load({topic for topic, _ in located.values()}) if located else {}
     out = {}
     for name, (topic, fname) in located.items():
@@ -577,3 +582,20 @@ def traces_from_run(log: Any, overrides: Mapping[str, str] | None = None) -> dic
         gap = 5.0 * float(np.median(np.diff(ts.time)))
         out[name] = Trace(ts.time, ts[fname], ts.unit(fname), None, gap)
     return out
+
+
+def _topic_and_field(path: str) -> tuple[str, str]:
+    """``"/topic/field"`` -> (``"/topic"``, ``"field"``)."""
+    topic, _, fname = path.rpartition("/")
+    return topic, fname
+
+
+def _missing_field(log: Any, path: str) -> tuple[str, str] | None:
+    """What the run log lacks of ``"/topic/field"`` and what it has instead (problem,
+    expected), or None when it has the field."""
+    topic, fname = _topic_and_field(path)
+    if topic not in log.topics:
+        return f"the run log has no topic {topic}", "one of " + ", ".join(sorted(log.topics))
+    if fname not in log.topics[topic].names:
+        return f"{topic} has no field {fname!r}", "one of " + ", ".join(log.topics[topic].names)
+    return None

@@ -161,7 +161,6 @@ def _load_run(path: Path, overrides: dict[str, str],
 
         log = RunLog.open(path, recover=recover)
         if not any(t.startswith(FIELD_TOPIC_PREFIX) for t in log.topics):
-            _check_pairings(log, overrides)
             traces = traces_from_run(log, overrides)
             if not traces:
                 raise TwinInputError("no channel of the run log pairs with a field channel",
@@ -177,21 +176,6 @@ def _load_run(path: Path, overrides: dict[str, str],
                              expected="CH=/topic/field with a twin run log as RUN, or CH")
     traces, _, simulated = _load_field(path, None)
     return traces, [], simulated
-
-
-def _check_pairings(log: Any, overrides: dict[str, str]) -> None:
-    """Each ``--channels CH=/topic/field`` names a field the run log has: one it lacks was
-    left out silently (the message then was "no channel in common")."""
-    for name, where in overrides.items():
-        topic, _, fname = where.rpartition("/")
-        if topic not in log.topics:
-            raise TwinInputError(f"{name}={where}: the run log has no topic {topic}",
-                                 file=log.path, field="--channels",
-                                 expected="one of " + ", ".join(sorted(log.topics)))
-        if fname not in log.topics[topic].names:
-            raise TwinInputError(f"{name}={where}: {topic} has no field {fname!r}",
-                                 file=log.path, field="--channels",
-                                 expected="one of " + ", ".join(log.topics[topic].names))
 
 
 def _print_text(args: argparse.Namespace, result: Any, outcomes: list[Any],
