@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from twin.errors import TwinInputError
+from twin.resources import data_path
 from twin.soil import (
     BucketFill,
     SoilContact,
@@ -69,8 +70,10 @@ swell_factor = { value = 1.2, unit = "1", source = "test" }
         good.write_text(bad)
         with pytest.raises(TwinInputError, match=words):
             load_soils(good)
-    with pytest.raises(TwinInputError, match="unknown soil"):
+    with pytest.raises(TwinInputError) as err:  # the words of soil_type ("unknown soil type")
         load_soil("peat")
+    assert str(err.value) == (f"{data_path('soils.toml')}: soil: unknown soil type 'peat' "
+                              "(expected one of clay, dense_sand, gravel, loam, loose_sand)")
 
 
 def test_no_force_out_of_the_soil():

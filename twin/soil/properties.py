@@ -96,17 +96,21 @@ def soil_type(name: str, *, file: str | None, field: str) -> SoilProperties | No
     ``twin replay --soil``)."""
     if name == "none":
         return None
-    soils = load_soils()
-    if name not in soils:
-        raise TwinInputError(f"unknown soil type {name!r}", file=file, field=field,
-                             expected=f"one of {', '.join(sorted(soils))}, or none")
-    return soils[name]
+    return _named_soil(load_soils(), name, file=file, field=field, or_else="none")
 
 
 def load_soil(name: str, path: str | Path | None = None) -> SoilProperties:
     """One soil by name: ``loose_sand``, ``dense_sand``, ``gravel``, ``loam``, ``clay``, ..."""
-    soils = load_soils(path)
+    return _named_soil(load_soils(path), name, file=path or data_path("soils.toml"),
+                       field="soil")
+
+
+def _named_soil(soils: dict[str, SoilProperties], name: str, *, file: str | Path | None,
+                field: str, or_else: str = "") -> SoilProperties:
+    """``soils[name]``; an unknown name is refused naming ``file``, ``field`` and the known
+    soils (and ``or_else``, another name the caller accepts)."""
     if name not in soils:
-        raise TwinInputError(f"unknown soil {name!r}", file=path or data_path("soils.toml"),
-                             field="soil", expected="one of " + ", ".join(sorted(soils)))
+        known = ", ".join(sorted(soils)) + (f", or {or_else}" if or_else else "")
+        raise TwinInputError(f"unknown soil type {name!r}", file=file, field=field,
+                             expected=f"one of {known}")
     return soils[name]
