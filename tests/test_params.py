@@ -54,6 +54,18 @@ def test_good_file_in_si(tmp_path):
     assert len(ps.digest()) == 16
 
 
+def test_with_values_replaces_values_and_sources_and_no_values_is_the_set_itself(tmp_path):
+    """The loaders pass their optional values straight on (they each tested for None)."""
+    ps = load_params(write(tmp_path, GOOD), SCHEMA)
+    assert ps.with_values(None) is ps and ps.with_values({}) is ps
+    moved = ps.with_values({"spool.mass": (0.02, "override: test")})
+    assert moved["spool.mass"] == 0.02 and moved.sources["spool.mass"] == "override: test"
+    assert ps["spool.mass"] == pytest.approx(11.67e-3)  # the original is unchanged
+    assert moved["chamber.volume"] == ps["chamber.volume"] and moved.text == ps.text
+    with pytest.raises(KeyError):
+        ps.with_values({"spool.colour": (1.0, "x")})
+
+
 @pytest.mark.parametrize(
     "old,new,field,words",
     [

@@ -101,9 +101,12 @@ class ParamSet:
         """SHA-256 of the source text: identifies the parameter set in logs."""
         return hashlib.sha256(self.text.encode()).hexdigest()[:16]
 
-    def with_values(self, values: Mapping[str, tuple[Any, str]]) -> ParamSet:
+    def with_values(self, values: Mapping[str, tuple[Any, str]] | None) -> ParamSet:
         """A copy with some SI values replaced, each with its new source (key -> (value,
-        source), as :func:`parse_overrides` gives them); the text stays the file's."""
+        source), as :func:`parse_overrides` gives them); the text stays the file's. No
+        values (None or empty): this set itself, so loaders pass their optional values on."""
+        if not values:
+            return self
         vals, sources = dict(self.values), dict(self.sources)
         for key, (value, source) in values.items():
             if key not in vals:

@@ -94,7 +94,7 @@ def load_swing_drive_params(path: str | Path | None = None,
     source) replacing the file's (``params.parse_overrides``), as :func:`load_pump`."""
     ps = load_params(path or data_path("swing_drive.toml"), SWING_DRIVE_SCHEMA,
                      name="swing_drive")
-    return ps.with_values(values) if values else ps
+    return ps.with_values(values)
 
 
 def swing_drive_from(ps: ParamSet | None = None, name: str = "swing") -> SwingDrive:

@@ -326,7 +326,7 @@ def load_pump(path: str | Path | None = None,
     """Pump parameters (default ``twin/data/mvp60.toml``); TwinInputError if the file is bad.
     ``values``: key -> (SI value, source) replacing the file's (``params.parse_overrides``)."""
     ps = load_params(path or data_path("mvp60.toml"), PUMP_SCHEMA, name="mvp60")
-    return PumpParams.from_paramset(ps.with_values(values) if values else ps)
+    return PumpParams.from_paramset(ps.with_values(values))
 
 
 def outlet_pressure_rate(q_out, q_load, p_s, volume, oil: Oil, dvolume_dt=0.0):

@@ -289,8 +289,7 @@ def load_dpx100(path: str | Path | None = None,
     ``overrides`` replace SI values by key (``relief__port_setting=330e5``).
     """
     ps = load_params(path or data_path("dpx100.toml"), VALVE_SCHEMA, name="dpx100")
-    if values:
-        ps = ps.with_values(values)
+    ps = ps.with_values(values)
     if overrides:
         ps = ps.replace(**overrides)
     return valve_params_from(ps)

@@ -131,8 +131,7 @@ def load_machine_data(path: str | Path,
     text, doc = read_toml(path)
     names = _cylinder_names(doc, path)
     ps = parse_params(doc, schema_for(names), file=str(path), text=text)
-    if values:
-        ps = ps.with_values(values)
+    ps = ps.with_values(values)
     file = str(path)
     overridden = {k: (values_at[0], f"{values_at[1]}.{k}") for k in values or {}} \
         if values_at else {}
