@@ -512,23 +512,27 @@ def _read_index(path: Path) -> _Contents | None:
         reader = SeekingReader(fh, validate_crcs=True)
         try:
             summary = reader.get_summary()
-            if summary is None:  # finished, but written without a summary: read linearly
-                return _scan(path, wanted=set(), sink=None)
-            contents = _Contents(schemas=dict(summary.schemas),
-                                 channels=dict(summary.channels),
-                                 chunk_indexes=sorted(summary.chunk_indexes,
-                                                      key=lambda c: c.chunk_start_offset))
-            if summary.statistics is not None:
-                contents.counts.update(summary.statistics.channel_message_counts)
-                contents.t_end_ns = summary.statistics.message_end_time
-            contents.attachments = list(reader.iter_attachments())
-            contents.metadata = list(reader.iter_metadata())
-        except TwinInputError:  # a damaged attachment of a log read linearly
-            raise
+            contents = None if summary is None else _summary_contents(reader, summary)
         except Exception as exc:  # any damage to the summary section
             raise TwinInputError(f"corrupt MCAP summary ({type(exc).__name__}: {exc})",
                                  file=path) from None
+        if summary is None:  # finished, but written without a summary: read linearly
+            return _scan(path, wanted=set(), sink=None)
         _check_attachment_crcs(fh, summary.attachment_indexes, path)
+    return contents
+
+
+def _summary_contents(reader: Any, summary: Any) -> _Contents:
+    """Schemas, channels, chunk indexes, counts, attachments and metadata of a log's
+    summary section (``reader``: an mcap SeekingReader)."""
+    contents = _Contents(schemas=dict(summary.schemas), channels=dict(summary.channels),
+                         chunk_indexes=sorted(summary.chunk_indexes,
+                                              key=lambda c: c.chunk_start_offset))
+    if summary.statistics is not None:
+        contents.counts.update(summary.statistics.channel_message_counts)
+        contents.t_end_ns = summary.statistics.message_end_time
+    contents.attachments = list(reader.iter_attachments())
+    contents.metadata = list(reader.iter_metadata())
     return contents
 
 
