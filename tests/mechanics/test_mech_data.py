@@ -76,3 +76,26 @@ def test_bad_machine_data(tmp_path, edit, message):
         load_machine_data(path)
     assert message in str(exc.value)
     assert str(path) in str(exc.value)
+
+
+def test_a_dead_volume_of_zero_is_refused(tmp_path):
+    """The machine data allowed 0 (the bench cylinder did not): the head chamber's volume at
+    full retraction is the dead volume plus the hose's, which may be 0, and the chamber's
+    pressure rate divides by it."""
+    path = tmp_path / "m.toml"
+    path.write_text(GOOD.replace('dead_volume_head = { value = 215,', 'dead_volume_head = { '
+                                 'value = 0,'))
+    with pytest.raises(TwinInputError) as exc:
+        load_machine_data(path)
+    assert str(exc.value).startswith(f"{path}: cylinders.boom.dead_volume_head: value 0 cm3 is "
+                                     "not positive (expected a value > 0 cm3 and <= 50000 cm3")
+
+
+def test_the_machine_and_the_bench_cylinder_share_one_geometry_schema():
+    """The ranges were written twice, with different bounds (bore <= 1 m against 2 m)."""
+    from twin.hydraulics.cylinder import CYLINDER_SCHEMA  # noqa: PLC0415
+    from twin.mechanics.machine_data import schema_for  # noqa: PLC0415
+
+    machine = schema_for(["boom"])
+    for key in ("bore", "rod", "stroke", "min_length", "dead_volume_head", "dead_volume_rod"):
+        assert machine[f"cylinders.boom.{key}"] == CYLINDER_SCHEMA[f"bench.{key}"], key

@@ -48,7 +48,6 @@ _DAMPING = r.or_zero({"max": 1e8, "why": "a viscous force on a cylinder (2e5 N s
 _OIL_VOLUME = {"positive": True, "max": 0.05,
                "why": "oil of a hose or cylinder chamber (0.45 l here)"}
 _HOSE = r.or_zero(_OIL_VOLUME)
-_LENGTH = {"positive": True, "max": 10.0, "why": "a cylinder of a construction machine"}
 _HYD_KEYS: dict[str, Spec] = {
     "friction_coulomb": Spec("force", **_FRICTION),
     "friction_static": Spec("force", **_FRICTION),
@@ -64,19 +63,11 @@ _HYD_KEYS: dict[str, Spec] = {
     "stop_stiffness": Spec("stiffness", **r.STOP_STIFFNESS),
     "stop_damping": Spec("damping", **_DAMPING),
 }
-_GEOM_KEYS: dict[str, Spec] = {
-    "bore": Spec("length", positive=True, max=1.0, why="a cylinder's bore (63 mm here)"),
-    "rod": Spec("length", positive=True, max=1.0, why="a cylinder's rod (36 mm here)"),
-    "stroke": Spec("length", **_LENGTH),
-    "min_length": Spec("length", **_LENGTH),
-    "dead_volume_head": Spec("volume", **_OIL_VOLUME),
-    "dead_volume_rod": Spec("volume", **_OIL_VOLUME),
-}
 
 
 def _schema() -> dict[str, Spec]:
     out = {f"{c}.{k}": s for c in (*MACHINE_CYLINDERS, BENCH) for k, s in _HYD_KEYS.items()}
-    out.update({f"{BENCH}.{k}": s for k, s in _GEOM_KEYS.items()})
+    out.update({f"{BENCH}.{k}": s for k, s in r.CYLINDER_GEOMETRY.items()})
     return out
 
 

@@ -19,24 +19,13 @@ from pathlib import Path
 from typing import Any
 
 from twin.errors import TwinInputError
+from twin.hydraulics.ranges import CYLINDER_GEOMETRY
 from twin.params import Spec, parse_params, read_toml
 
 _TEXT = Spec("1", kind="text")
-#: plausible ranges (twin.params.Spec): generous, they catch unit slips such as mm for m
-_DIAMETER = {"positive": True, "max": 2.0, "why": "a cylinder of a construction machine"}
-_LENGTH = {"positive": True, "max": 20.0, "why": "a cylinder of a construction machine"}
-_DEAD_VOLUME = {"min": 0.0, "max": 0.05, "why": "oil left in a cylinder chamber (litres)"}
-_CYLINDER_FIELDS: dict[str, Spec] = {
-    "barrel_frame": _TEXT,
-    "rod_frame": _TEXT,
-    "bore": Spec("length", **_DIAMETER, doc="piston diameter"),
-    "rod": Spec("length", **_DIAMETER, doc="rod diameter"),
-    "stroke": Spec("length", **_LENGTH),
-    "min_length": Spec("length", **_LENGTH, doc="pin-to-pin length fully retracted"),
-    "dead_volume_head": Spec("volume", **_DEAD_VOLUME,
-                             doc="head (cap) chamber at full retraction"),
-    "dead_volume_rod": Spec("volume", **_DEAD_VOLUME, doc="rod chamber at full extension"),
-}
+#: the geometry's plausible ranges are the hydraulic cylinder's (the bench cylinder's too)
+_CYLINDER_FIELDS: dict[str, Spec] = {"barrel_frame": _TEXT, "rod_frame": _TEXT,
+                                     **CYLINDER_GEOMETRY}
 
 
 @dataclass(frozen=True)
