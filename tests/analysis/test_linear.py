@@ -13,13 +13,14 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
+from dig_paths import DIG, former_clay_dig
 
 from twin.analysis.linear import CoupledRates, linearise, modes_of
 from twin.cli import main
 from twin.cosim import TwinModel, simulate
 from twin.hydraulics.cylinder import chamber_volumes, stroke_position
 from twin.resources import bundled_path
-from twin.scenario import load_scenario
+from twin.scenario import load_scenario, parse_scenario
 
 T_LOWERING_S = 1.5  # Table 7.10: the boom lowers on its 0-30 % ramp (0-2 s), nothing else moves
 
@@ -156,12 +157,14 @@ def test_twin_modes_unknown_held_state_is_one_line(capsys):
 
 
 def test_lowering_in_clay_is_a_growing_boom_mode_through_the_main_spool():
-    """Clay cycle, t = 16 s (back to the start, the boom lowering): the boom's oil column is
-    negatively damped (measured 2.79 Hz, zeta -0.064), and only with its main spool free: held,
-    the same mode is damped (zeta +0.20). The spool meters 6 l/min in at -1.97 mm while the
-    head meters 60 l/min out at 165 bar and the rod side sits at -0.95 bar."""
-    path = bundled_path("scenarios", "dig-clay-1500rpm.toml")
-    model = TwinModel.from_scenario(load_scenario(path), str(path))
+    """Clay cycle with the former dump (tests/dig_paths.py: the bucket kept 62 % of its load),
+    t = 16 s (back to the start, the boom lowering the loaded bucket): the boom's oil column
+    is negatively damped (measured 2.79 Hz, zeta -0.064), and only with its main spool free:
+    held, the same mode is damped (zeta +0.20). The spool meters 6 l/min in at -1.97 mm while
+    the head meters 60 l/min out at 165 bar and the rod side sits at -0.95 bar. (The bundled
+    cycle, which empties the bucket, lowers it with the mode damped: zeta +0.01 to +0.27 over
+    16.75-18.5 s.)"""
+    model = TwinModel.from_scenario(parse_scenario(former_clay_dig(), str(DIG)), str(DIG))
     state, _ = simulate(model, duration=16.0)
     lin = linearise(model, state)
 

@@ -12,12 +12,10 @@ import tomllib
 
 import numpy as np
 import pytest
+from dig_paths import DIG, former_clay_dig
 
 from twin.cosim import TwinModel, simulate
-from twin.resources import bundled_path
 from twin.scenario import parse_scenario
-
-DIG = bundled_path("scenarios", "dig-clay-1500rpm.toml")
 
 
 def _free_air_tip_error_rms(doc: dict) -> tuple[float, float]:
@@ -35,18 +33,8 @@ def _free_air_tip_error_rms(doc: dict) -> tuple[float, float]:
     return float(np.sqrt(np.mean(np.square(errors)))), summary.figures["t_end_s"]
 
 
-def _former_dump(doc: dict) -> dict:
-    """The bundled path with the dump of sessions 1-7 (bucket -80 deg, half open)."""
-    lift, dump, back = doc["operator"]["via"][-3:]
-    lift["bucket_angle_deg"] = -180.0
-    dump.update(t_s=14.5, x_m=4.8, z_m=2.2, bucket_angle_deg=-80.0)
-    back["t_s"] = 17.5
-    doc["run"]["duration_s"] = 18.5
-    return doc
-
-
 def test_tip_follows_the_quintic_in_free_air_within_5_cm_rms():
-    rms, t_end = _free_air_tip_error_rms(_former_dump(tomllib.loads(DIG.read_text())))
+    rms, t_end = _free_air_tip_error_rms(former_clay_dig())
     assert t_end > 18.4
     assert rms < 0.05  # m RMS (measured 0.0459 m with the 0.12 s hand lag and anticipation)
 
