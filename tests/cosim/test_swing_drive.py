@@ -167,8 +167,8 @@ def test_the_swing_starts_where_its_plan_does():
 @pytest.mark.slow
 def test_dig_swing_dump_tracks_the_swing_and_closes_the_energy():
     """The bundled dig-swing-dump cycle: swing within 1.5 deg RMS and 6 deg of its plan,
-    0.5 deg of it at the end; a full bucket; energy within 2 %. Measured: 1.14 / 4.88 / 0.53
-    deg, 435 kg, -0.05 %."""
+    1 deg of it at the end; a full bucket, dumped; energy within 2 %. Measured: 1.06 / 5.05 /
+    0.65 deg, 435 kg filled and dumped, -0.03 %."""
     sc = load_scenario(SWING_DUMP)
     model = TwinModel.from_scenario(sc, str(SWING_DUMP))
     plan = model.operator.plan
@@ -185,6 +185,7 @@ def test_dig_swing_dump_tracks_the_swing_and_closes_the_energy():
     assert abs(err[-1]) < 1.0
     f = summary.figures
     assert f["bucket_fill_kg"] > 400
+    assert f["bucket_dumped_kg"] == pytest.approx(f["bucket_fill_kg"], rel=1e-9)  # emptied
     assert abs(f["energy_balance_rel_error"]) < 0.02
     assert f["loop_residual_max_m"] < 1e-6
 
