@@ -161,7 +161,8 @@ def test_the_swing_starts_where_its_plan_does():
     turned = TwinModel.from_scenario(parse_scenario(doc, "t.toml"), None, compile=False)
     assert turned.q0[turned.swing_iv] == pytest.approx(math.radians(30.0), abs=1e-12)
     plan = operator_plan(turned.machine, sc, str(SWING_DUMP))
-    assert plan.swing_at(14.5)[0] == pytest.approx(math.radians(90.0), abs=1e-12)
+    t_dump = doc["operator"]["via"][-2]["t_s"]  # the dump, swung round to 90 deg
+    assert plan.swing_at(t_dump)[0] == pytest.approx(math.radians(90.0), abs=1e-12)
 
 
 @pytest.mark.slow
