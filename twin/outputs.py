@@ -26,6 +26,8 @@ from pathlib import Path
 
 from twin.errors import TwinInputError
 
+#: the command-line switch that lets an output replace an existing file
+FORCE = "--force"
 #: what a file being written is called until it is complete (after the process id)
 PART_SUFFIX = ".part"
 #: a process id as part_path writes it (ASCII digits, no leading zero)
@@ -37,9 +39,10 @@ _NO_HARD_LINKS = {errno.EPERM, errno.ENOTSUP, errno.EOPNOTSUPP, errno.ENOSYS, er
 
 def check_output(out: Path, *, field: str | None, force: bool, suffix: str | None = None,
                  inputs: Mapping[str, Path | str | None] | Iterable[Path | str | None] | None
-                 = None) -> None:
+                 = None, switch: str = FORCE) -> None:
     """Refuse an output path that cannot or must not be written; ``field`` is the option
-    that named it (None: a default path).
+    that named it (None: a default path), ``switch`` what sets ``force`` (``--force``; in
+    the Python API ``overwrite=True``).
 
     ``inputs``: what each input is called in the message (``"input log"``) -> its path, or
     just the paths (each then called "input file"); an output onto an input is refused even
@@ -69,7 +72,7 @@ def check_output(out: Path, *, field: str | None, force: bool, suffix: str | Non
         raise TwinInputError("folder is not writable", file=folder, field=field)
     if os.path.lexists(out) and not force:  # a dangling link too: the rename would refuse it
         raise TwinInputError("output exists", file=out, field=field,
-                             expected="a new file name, or --force")
+                             expected=f"a new file name, or {switch}")
     if part_path(out).is_dir():
         raise TwinInputError("is a directory where the output's temporary file goes",
                              file=part_path(out), field=field, expected="no such directory")
@@ -149,18 +152,20 @@ def kept_path(out: Path) -> Path:
 
 
 @contextmanager
-def written_atomically(out: Path, *, replace: bool) -> Iterator[Path]:
+def written_atomically(out: Path, *, replace: bool, switch: str | None = FORCE
+                       ) -> Iterator[Path]:
     """Yield the temporary path to write; on success it becomes ``out``, on any failure
     it is removed and ``out`` is untouched.
 
-    ``replace`` (``--force``): an existing ``out`` is replaced. Without it, a file that
-    appeared at ``out`` after :func:`check_output` is left alone, the result is kept at
-    :func:`kept_path` (or the temporary name) and a :class:`TwinInputError` names both."""
+    ``replace`` (``switch``, ``--force``): an existing ``out`` is replaced. Without it, a
+    file that appeared at ``out`` after :func:`check_output` is left alone, the result is
+    kept at :func:`kept_path` (or the temporary name) and a :class:`TwinInputError` names
+    both."""
     part = fresh_part_path(out)
     kept = None
     try:
         yield part
-        put_in_place(part, out, replace=replace)
+        put_in_place(part, out, replace=replace, switch=switch)
     except OutputAppeared as exc:
         kept = exc.kept
         raise
@@ -170,26 +175,28 @@ def written_atomically(out: Path, *, replace: bool) -> Iterator[Path]:
 
 
 class OutputAppeared(TwinInputError):
-    """A file appeared at the output while the command ran; the result is at ``kept``."""
+    """A file appeared at the output while the command ran; the result is at ``kept``.
+    ``switch``: what would have replaced it (None: nothing can, ``twin run``)."""
 
-    def __init__(self, out: Path, kept: Path) -> None:
+    def __init__(self, out: Path, kept: Path, switch: str | None = FORCE) -> None:
+        remedy = f"{switch} to replace it, or another output name" if switch else \
+            "another output name"
         super().__init__(f"a file appeared here while the command ran: not replaced; the "
-                         f"result is in {kept}", file=out,
-                         expected="--force to replace it, or another output name")
+                         f"result is in {kept}", file=out, expected=remedy)
         self.kept = kept
 
 
-def put_in_place(part: Path, out: Path, *, replace: bool) -> None:
-    """Rename the finished ``part`` to ``out``. ``replace`` (``--force``): an existing
-    ``out`` is replaced; without it, one that appeared after :func:`check_output` is left
-    alone and :class:`OutputAppeared` names it and where the result went (beside it, at
-    :func:`kept_path`, else still at ``part``; see :func:`_keep`). A rename that fails is a
-    TwinInputError."""
+def put_in_place(part: Path, out: Path, *, replace: bool, switch: str | None = FORCE) -> None:
+    """Rename the finished ``part`` to ``out``. ``replace`` (``switch``, ``--force``): an
+    existing ``out`` is replaced; without it, one that appeared after :func:`check_output`
+    is left alone and :class:`OutputAppeared` names it and where the result went (beside
+    it, at :func:`kept_path`, else still at ``part``; see :func:`_keep`). A rename that
+    fails is a TwinInputError."""
     try:
         if replace:
             os.replace(part, out)
         elif not put_if_absent(part, out):
-            raise OutputAppeared(out, _keep(part, out))
+            raise OutputAppeared(out, _keep(part, out), switch)
     except OSError as exc:  # e.g. ``out`` became a directory while we worked
         raise TwinInputError(f"cannot write ({exc.strerror})", file=out) from None
 

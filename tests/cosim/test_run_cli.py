@@ -119,19 +119,36 @@ def test_a_state_running_away_is_one_line_without_numpy_warnings(capsys, monkeyp
     assert len(err.splitlines()) == 1 and "diverged" in err and "Warning" not in err
 
 
-def _stop_at_step(monkeypatch, n: int, error: BaseException) -> None:
-    """Make the n-th macro step raise ``error`` (as a numerical failure or Ctrl-C would)."""
+def _at_steps(monkeypatch, actions: dict) -> None:
+    """Call ``actions[n]()`` at the n-th macro step, before it (an action may raise, as a
+    numerical failure or Ctrl-C would)."""
     from twin import cosim  # noqa: PLC0415
 
     real, calls = cosim.step, []
 
     def step(model, s):
         calls.append(1)
-        if len(calls) == n:
-            raise error
+        if len(calls) in actions:
+            actions[len(calls)]()
         return real(model, s)
 
     monkeypatch.setattr(cosim, "step", step)
+
+
+def _stop_at_step(monkeypatch, n: int, error: BaseException) -> None:
+    """Make the n-th macro step raise ``error`` (as a numerical failure or Ctrl-C would)."""
+    _at_steps(monkeypatch, {n: _raising(error)})
+
+
+def _raising(error: BaseException):
+    def stop():
+        raise error
+    return stop
+
+
+def _another_process_writes(path: Path):
+    """What another process does while the run goes on: it writes ``path``."""
+    return lambda: path.write_bytes(b"KNOWN-CONTENT")
 
 
 def _status(path: Path) -> str:
@@ -162,6 +179,73 @@ def test_ctrl_c_keeps_the_older_log_and_the_stopped_one_beside_it(tmp_path, monk
     assert out.read_bytes() == b"an older log"
     assert _status(stopped) == "interrupted"
     assert f"log: {stopped}" in capsys.readouterr().out
+
+
+def test_a_log_that_appeared_during_the_run_is_not_replaced(tmp_path, monkeypatch, capsys):
+    """A file written at -o 2.5 s into a run (absent at its start) was replaced by the
+    finished log, exit 0 (user audit). Now the log is kept beside it, in one line, exit 2."""
+    out = tmp_path / "ap.mcap"
+    _at_steps(monkeypatch, {20: _another_process_writes(out)})
+    assert main(["run", str(TABLE), "-o", str(out), "--duration-s", "0.05"]) == 2
+    err = capsys.readouterr().err.strip()
+    kept = tmp_path / "ap.new.mcap"
+    assert err == (f"twin run: {out}: a file appeared here while the command ran: not "
+                   f"replaced; the result is in {kept} (expected another output name)")
+    assert out.read_bytes() == b"KNOWN-CONTENT"
+    assert _status(kept) == "complete"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ap.mcap", "ap.new.mcap"]
+
+
+def test_a_log_there_before_the_run_is_replaced_by_a_complete_run(tmp_path, monkeypatch):
+    """Documented: twin run replaces -o with a run that completed, also when the file there
+    was rewritten while it ran."""
+    out = tmp_path / "run.mcap"
+    out.write_bytes(b"an older log")
+    _at_steps(monkeypatch, {20: _another_process_writes(out)})
+    assert main(["run", str(TABLE), "-o", str(out), "--duration-s", "0.05"]) == 0
+    assert _status(out) == "complete"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.mcap"]
+
+
+def test_an_interrupted_log_that_appeared_during_the_run_is_not_replaced(
+        tmp_path, monkeypatch, capsys):
+    stopped = tmp_path / "run.interrupted.mcap"
+    _at_steps(monkeypatch, {10: _another_process_writes(stopped),
+                            20: _raising(KeyboardInterrupt())})
+    out = tmp_path / "run.mcap"
+    assert main(["run", str(TABLE), "-o", str(out), "--duration-s", "0.05"]) == 130
+    kept = tmp_path / "run.interrupted.new.mcap"
+    assert stopped.read_bytes() == b"KNOWN-CONTENT" and _status(kept) == "interrupted"
+    assert f"log: {kept}" in capsys.readouterr().out
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([kept.name, stopped.name])
+
+
+def test_a_failed_log_that_appeared_during_the_run_is_not_replaced(
+        tmp_path, monkeypatch, capsys):
+    from twin.errors import SimulationDiverged  # noqa: PLC0415
+
+    failed = tmp_path / "run.failed.mcap"
+    _at_steps(monkeypatch, {10: _another_process_writes(failed),
+                            20: _raising(SimulationDiverged("injected at step 20"))})
+    out = tmp_path / "run.mcap"
+    assert main(["run", str(TABLE), "-o", str(out), "--duration-s", "0.05"]) == 3
+    kept = tmp_path / "run.failed.new.mcap"
+    err = capsys.readouterr().err.strip()
+    assert err.endswith(f"injected at step 20; the log so far is in {kept}")
+    assert failed.read_bytes() == b"KNOWN-CONTENT"
+    assert _status(kept) == "failed: injected at step 20"
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([kept.name, failed.name])
+
+
+def test_an_earlier_failed_log_is_replaced_by_the_next_failed_run(tmp_path, monkeypatch):
+    """Documented: RUN.failed.mcap holds the last failed run's log."""
+    failed = tmp_path / "run.failed.mcap"
+    failed.write_bytes(b"an earlier failed log")
+    _stop_at_step(monkeypatch, 20, FloatingPointError("injected at step 20"))
+    with pytest.raises(FloatingPointError):
+        main(["run", str(TABLE), "-o", str(tmp_path / "run.mcap"), "--duration-s", "0.05"])
+    assert _status(failed) == "failed: FloatingPointError: injected at step 20"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [failed.name]
 
 
 def test_ctrl_c_before_the_first_step_keeps_the_older_log(tmp_path, monkeypatch, capsys):

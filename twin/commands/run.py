@@ -4,7 +4,10 @@ Without a scenario it runs the bundled default dig cycle. The log is written to
 ``RUN.mcap.<pid>.part`` and renamed when the run ends: to ``RUN.mcap`` only if the run completed,
 so an existing log is never replaced by a run that did not. A run that diverged or crashed
 keeps what it logged in ``RUN.failed.mcap`` (status ``failed: ...``), a stopped one (Ctrl-C,
-SIGTERM) in ``RUN.interrupted.mcap`` (status ``interrupted``, exit 130).
+SIGTERM) in ``RUN.interrupted.mcap`` (status ``interrupted``, exit 130). Each of these names
+is replaced only if a file was there when the run started: one that appeared while it ran
+(another process wrote it) is kept, and the log goes beside it (``RUN.new.mcap``; for a
+complete run, one line and exit 2).
 """
 
 from __future__ import annotations
@@ -14,13 +17,14 @@ import math
 import os
 import signal
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from twin.commands import jsonout
 from twin.commands.interrupts import held_while_building, ignored_while_closing
 from twin.errors import SimulationDiverged, TwinInputError
-from twin.outputs import check_output, fresh_part_path, part_path
+from twin.outputs import OutputAppeared, check_output, fresh_part_path, part_path, put_in_place
 from twin.resources import bundled_path
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -113,17 +117,30 @@ def _checked_duration(arg: float | None, scenario_s: float, macro_step_ms: float
     return checked_duration(arg, macro_step_ms, field="--duration-s")
 
 
-def _checked_output(out: Path, scenario: Path) -> Path:
+@dataclass(frozen=True)
+class _LogTargets:
+    """Where the log of a run goes, by how the run ends (:meth:`target`); of these files,
+    only those in ``existed`` (there when the run started) may be replaced."""
+
+    out: Path
+    existed: frozenset[Path]
+
+    def target(self, status: str) -> Path:
+        return self.out if status == "complete" else _unfinished_log_path(self.out, status)
+
+
+def _checked_output(out: Path, scenario: Path) -> _LogTargets:
     """The ``-o`` log path, refused before the run if the log could not be put there (nor
     the log of a run that does not complete). An existing log may be replaced by a run that
     completes (:func:`_put_log`)."""
     check_output(out, field="-o", force=True, suffix=".mcap", inputs={"scenario": scenario})
-    for status in ("failed", "interrupted"):
-        kept = _unfinished_log_path(out, status)
+    unfinished = [_unfinished_log_path(out, status) for status in ("failed", "interrupted")]
+    for kept, status in zip(unfinished, ("failed", "interrupted"), strict=True):
         if kept.is_dir():
             raise TwinInputError(f"is a directory where the log of a {status} run goes",
                                  file=kept, field="-o", expected="no such directory")
-    return out
+    existed = frozenset(p for p in (out, *unfinished) if os.path.lexists(p))
+    return _LogTargets(out, existed)
 
 
 def _unfinished_log_path(out: Path, status: str) -> Path:
@@ -156,7 +173,7 @@ def scenario_and_overrides(path: Path, sets: list[str]) -> tuple[Scenario, dict[
     return scenario_with(path, sets)
 
 
-def _run(model: TwinModel, duration: float, out: Path | None, scenario: str, *,
+def _run(model: TwinModel, duration: float, out: _LogTargets | None, scenario: str, *,
          quiet: bool, overrides: dict[str, str] | None = None
          ) -> tuple[RunSummary, Path | None]:
     """Simulate, logging to ``out`` (None: no log); the summary and where the log went.
@@ -168,7 +185,7 @@ def _run(model: TwinModel, duration: float, out: Path | None, scenario: str, *,
     recorder = None
     if out is not None:
         from twin.io.sim_log import RunRecorder  # noqa: PLC0415
-        recorder = RunRecorder(fresh_part_path(out), model, overrides=overrides)
+        recorder = RunRecorder(fresh_part_path(out.out), model, overrides=overrides)
     try:
         with _Progress(duration, quiet=quiet) as advance:
             _, summary = simulate(model, on_sample=recorder, progress=advance,
@@ -191,7 +208,8 @@ def _status_of(exc: BaseException) -> str:
     return f"failed: {type(exc).__name__}: {exc}"  # a bug, not the user's: the traceback follows
 
 
-def _put_log(recorder: RunRecorder | None, out: Path | None, status: str) -> Path | None:
+def _put_log(recorder: RunRecorder | None, out: _LogTargets | None, status: str
+             ) -> Path | None:
     """Close the log with ``status`` and rename it: onto ``out`` only if the run completed,
     else to :func:`_unfinished_log_path` (an earlier unfinished log there is replaced). If
     that rename fails, the log stays at ``RUN.mcap.<pid>.part``. Returns where it is."""
@@ -201,16 +219,18 @@ def _put_log(recorder: RunRecorder | None, out: Path | None, status: str) -> Pat
         return _close_and_rename(recorder, out, status)
 
 
-def _close_and_rename(recorder: RunRecorder, out: Path, status: str) -> Path:
+def _close_and_rename(recorder: RunRecorder, out: _LogTargets, status: str) -> Path:
+    """A file that appeared at the target while the run went on is kept: a complete log
+    then ends the command with :class:`OutputAppeared` (exit 2); an unfinished one goes
+    beside it, named where the run's own failure or interruption is reported."""
     recorder.close(status)
-    part = part_path(out)
-    target = out if status == "complete" else _unfinished_log_path(out, status)
+    part, target = part_path(out.out), out.target(status)
     try:
-        os.replace(part, target)
-    except OSError:
+        put_in_place(part, target, replace=target in out.existed, switch=None)
+    except TwinInputError as exc:
         if status == "complete":
             raise
-        return part
+        return exc.kept if isinstance(exc, OutputAppeared) else part
     return target
 
 
