@@ -63,6 +63,38 @@ def test_the_log_goes_where_asked_and_is_not_replaced_without_overwrite(tmp_path
     assert not list(tmp_path.glob("*.part"))
 
 
+def test_the_messages_name_the_apis_switch_not_the_command_lines(tmp_path, monkeypatch):
+    """run(log=existing) said "(expected a new file name, or --force)": the API has no
+    --force, its switch is overwrite=True (user audit)."""
+    out = tmp_path / "keep.mcap"
+    out.write_bytes(b"an earlier log")
+    with pytest.raises(TwinInputError) as err:
+        run(TABLE_7_10, duration_s=0.01, log=out)
+    assert str(err.value) == (f"{out}: log: output exists (expected a new file name, or "
+                              f"overwrite=True)")
+    from twin import cosim  # noqa: PLC0415
+
+    real_step, appeared = cosim.step, tmp_path / "appeared.mcap"
+
+    def step_while_another_process_writes(model, s):
+        appeared.write_bytes(b"KNOWN-CONTENT")
+        return real_step(model, s)
+
+    monkeypatch.setattr(cosim, "step", step_while_another_process_writes)
+    with pytest.raises(TwinInputError, match=r"expected overwrite=True to replace it"):
+        run(TABLE_7_10, duration_s=0.01, log=appeared)
+    assert appeared.read_bytes() == b"KNOWN-CONTENT"
+
+
+def test_a_runs_report_names_the_apis_switch(tmp_path):
+    r = run(TABLE_7_10, duration_s=0.01, log=tmp_path / "r.mcap")
+    r.report(tmp_path / "rep")
+    with pytest.raises(TwinInputError) as err:
+        r.report(tmp_path / "rep")
+    assert str(err.value).endswith(": out_dir: a report is already here (expected an empty "
+                                   "or new directory, or force=True to replace its files)")
+
+
 @pytest.mark.parametrize("kwargs, field", [
     ({"overrides": {"engine.speed_rpm": "fast"}}, "engine.speed_rpm"),
     ({"overrides": {"engine.nope": 1}}, "engine.nope"),

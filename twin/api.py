@@ -39,6 +39,8 @@ from typing import Any
 from twin.resources import bundled_path
 
 DEFAULT_SCENARIO = "dig-clay-1500rpm.toml"
+#: what lets run() replace an existing log (the command line's --force), as messages name it
+OVERWRITE = "overwrite=True"
 
 
 @dataclass
@@ -64,9 +66,10 @@ class RunResult:
         """``twin report`` of this run into ``out_dir`` (earlier report files there replaced
         only with ``force``): a :class:`twin.analysis.run_report.RunReport` (its files and
         the figures computed from the log)."""
-        from twin.analysis.run_report import write_run_report  # noqa: PLC0415
+        from twin.analysis.run_report import remedy_of_a_report, write_run_report  # noqa: PLC0415
 
-        return write_run_report(self.log, out_dir, force=force, field="out_dir")
+        return write_run_report(self.log, out_dir, force=force, field="out_dir",
+                                remedy=remedy_of_a_report("force=True"))
 
     def channels(self, topic: str) -> Any:
         """Every field of a topic as a :class:`twin.results.TimeSeries` (SI units)."""
@@ -107,9 +110,9 @@ def run(scenario: str | Path | None = None, *, duration_s: float | None = None,
     tmp = tempfile.TemporaryDirectory(prefix="twin-run-") if log is None else None
     log_path = Path(tmp.name) / "run.mcap" if tmp is not None else Path(log)
     check_output(log_path, field="log", force=overwrite, suffix=".mcap",
-                 inputs={"scenario": path})
+                 inputs={"scenario": path}, switch=OVERWRITE)
     model = TwinModel.from_scenario(sc, str(path))
-    with written_atomically(log_path, replace=overwrite) as part:
+    with written_atomically(log_path, replace=overwrite, switch=OVERWRITE) as part:
         # recorded as twin run --set records them: the log and its scenario reproduce the run
         recorder = RunRecorder(part, model, overrides=override_texts(overrides or {}))
         try:

@@ -43,8 +43,14 @@ from twin.units import BAR, MM
 #: Pa: half-width of the band around the pump margin counted as "at the margin" (the
 #: tolerance of the Table 7.10 check, tests/cosim/test_table_7_10.py: 17 ± 3 bar)
 MARGIN_BAND_PA = 3.0 * BAR
+def remedy_of_a_report(switch: str) -> str:
+    """What an output folder holding a report already is told to do; ``switch`` is what
+    replaces its files (``--force``; in the Python API ``force=True``)."""
+    return f"an empty or new directory, or {switch} to replace its files"
+
+
 #: what ``-o DIR`` holding a report already is told to do
-REMEDY = "an empty or new directory, or --force to replace its files"
+REMEDY = remedy_of_a_report("--force")
 #: the topics a report draws, as the page names them when missing
 EXPECTED_TOPICS = (tp.PUMP, f"{tp.CYLINDER_PREFIX}*", f"{tp.VALVE_PREFIX}*", tp.OPERATOR,
                    tp.ENERGY, tp.SOIL)
@@ -357,10 +363,10 @@ def planned_files(ch: RunChannels) -> dict[str, Callable[..., None]]:
 
 
 def write_run_report(log: RunLog, out_dir: str | Path, *, force: bool = False,
-                     field: str = "-o") -> RunReport:
+                     field: str = "-o", remedy: str = REMEDY) -> RunReport:
     """Read ``log``, draw its PNGs and write the page into ``out_dir``, all or nothing
     (:func:`twin.analysis.report_folder.write_report_files`); ``force`` replaces files of
-    an earlier report there."""
+    an earlier report there, else ``remedy`` is what the refusal asks for."""
     out = Path(out_dir)
     ch = read_channels(log)
     marks = pump_marks(log)
@@ -378,7 +384,7 @@ def write_run_report(log: RunLog, out_dir: str | Path, *, force: bool = False,
 
     writers: dict[str, Callable[[Path], object]] = {n: png(d) for n, d in drawers.items()}
     writers[INDEX] = page
-    files = write_report_files(out, writers, field=field, force=force, expected=REMEDY)
+    files = write_report_files(out, writers, field=field, force=force, expected=remedy)
     if force:  # an earlier report's plot this log has none of would sit beside the new page
         for name in sorted(REPORT_PNGS - set(drawers)):
             (out / name).unlink(missing_ok=True)
