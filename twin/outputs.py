@@ -63,13 +63,7 @@ def check_output(out: Path, *, field: str | None, force: bool, suffix: str | Non
     if suffix is not None and out.suffix.lower() != suffix:
         raise TwinInputError(f"must be a {suffix} file", file=out, field=field,
                              expected=f"a name ending in {suffix}")
-    folder = out.parent
-    if not folder.exists():
-        raise TwinInputError("folder does not exist", file=folder, field=field)
-    if not folder.is_dir():
-        raise TwinInputError("is not a folder", file=folder, field=field)
-    if not os.access(folder, os.W_OK):  # found now, not after the work
-        raise TwinInputError("folder is not writable", file=folder, field=field)
+    check_parent_folder(out, field=field)
     if os.path.lexists(out) and not force:  # a dangling link too: the rename would refuse it
         raise TwinInputError("output exists", file=out, field=field,
                              expected=f"a new file name, or {switch}")
@@ -78,22 +72,40 @@ def check_output(out: Path, *, field: str | None, force: bool, suffix: str | Non
                              file=part_path(out), field=field, expected="no such directory")
 
 
+def check_parent_folder(path: Path, *, field: str | None) -> None:
+    """Refuse an output whose folder does not exist, is not a folder or cannot be written:
+    found now, not after the work; a missing folder is not made (a mistyped path would
+    silently put the output somewhere new)."""
+    folder = path.parent
+    if not folder.exists():
+        raise TwinInputError("folder does not exist", file=folder, field=field)
+    if not folder.is_dir():
+        raise TwinInputError("is not a folder", file=folder, field=field)
+    if not os.access(folder, os.W_OK):
+        raise TwinInputError("folder is not writable", file=folder, field=field)
+
+
 def check_folder(folder: Path, *, field: str, expected: str) -> None:
     """Refuse an output folder that is a file (or inside one) or cannot be written; one that
-    does not exist yet is fine if its nearest existing parent is a writable folder.
-    ``expected``: what the message asks for instead ("a folder for the logs")."""
+    does not exist yet is fine if its parent is a writable folder (as for an output file:
+    :func:`check_parent_folder`). ``expected``: what the message asks for instead ("a
+    folder for the logs")."""
     existing = next(f for f in (folder, *folder.parents) if f.exists())
     if not existing.is_dir():
         raise TwinInputError("is a file", file=existing, field=field,
                              expected=expected)
-    if not os.access(existing, os.W_OK):
-        raise TwinInputError("folder is not writable", file=existing, field=field)
+    if existing == folder:
+        if not os.access(folder, os.W_OK):
+            raise TwinInputError("folder is not writable", file=folder, field=field)
+    else:
+        check_parent_folder(folder, field=field)
 
 
 def make_folder(folder: Path, *, field: str) -> None:
-    """Create an output folder (and its parents); a failure is one line naming it."""
+    """Create an output folder (its parent exists: :func:`check_folder`); a failure is one
+    line naming it."""
     try:
-        folder.mkdir(parents=True, exist_ok=True)
+        folder.mkdir(exist_ok=True)
     except OSError as exc:
         raise TwinInputError(f"cannot create the folder ({exc.strerror})", file=folder,
                              field=field) from None

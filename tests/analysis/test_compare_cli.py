@@ -111,6 +111,15 @@ def test_report_never_overwrites_an_earlier_report(tmp_path, capsys, kept):
     assert [(p.name, p.read_text()) for p in out.iterdir()] == [(kept, "mine, from 2020")]
 
 
+def test_a_report_folder_whose_parent_is_missing_is_refused(tmp_path, capsys):
+    """--report nodir/sub made both folders, exit 0 (user audit): the parent must exist."""
+    measured = write_field_csv(tmp_path / "m.csv", T[:300])
+    line = _report_refused(["compare", str(measured), str(measured), "--report",
+                            str(tmp_path / "nodir" / "sub")], capsys)
+    assert line == f"twin compare: {tmp_path / 'nodir'}: --report: folder does not exist"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.csv"]
+
+
 def test_report_onto_a_file(tmp_path, capsys):
     """Audit #29: ``--report keep.mcap`` (an existing file) gave a FileExistsError traceback."""
     measured = write_field_csv(tmp_path / "m.csv", T[:300])
@@ -131,14 +140,14 @@ def test_a_failed_report_leaves_nothing_behind(tmp_path, capsys, monkeypatch):
         raise KeyboardInterrupt
 
     monkeypatch.setattr("twin.analysis.report._page", interrupted)
-    out = tmp_path / "new" / "report"
+    out = tmp_path / "report"
     assert main(["compare", str(measured), str(measured), "--report", str(out)]) == 130
     (tmp_path / "old").mkdir()
     (tmp_path / "old" / "notes.txt").write_text("mine")
     assert main(["compare", str(measured), str(measured), "--report",
                  str(tmp_path / "old")]) == 130
     assert sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*")) == [
-        "m.csv", "old", "old/notes.txt"]  # the folders it made are gone too
+        "m.csv", "old", "old/notes.txt"]  # the folder it made is gone too
 
 
 def test_against_a_run_log_with_offset(tmp_path, capsys):

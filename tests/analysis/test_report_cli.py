@@ -254,7 +254,7 @@ def test_an_earlier_report_is_kept_without_force(tmp_path, capsys):
 def test_a_failed_report_leaves_the_folder_as_it_was(tmp_path, capsys, monkeypatch):
     """Ctrl-C once the PNGs are drawn (at the page), replacing an earlier report with
     --force: the earlier files are untouched, no temporary file is left; into a new folder:
-    the folders it made are gone."""
+    the folder it made is gone."""
     log = write_pump_and_boom(tmp_path / "pump.mcap", [17.0, 18.0], [0.0, 0.01])
     out = tmp_path / "rep"
     out.mkdir()
@@ -268,8 +268,17 @@ def test_a_failed_report_leaves_the_folder_as_it_was(tmp_path, capsys, monkeypat
     assert main(["report", str(log), "-o", str(out), "--force"]) == 130
     assert sorted((p.name, p.read_bytes()) for p in out.iterdir()) == [
         ("hydraulics.png", b"earlier"), ("index.html", b"earlier page")]
-    assert main(["report", str(log), "-o", str(tmp_path / "new" / "rep")]) == 130
+    assert main(["report", str(log), "-o", str(tmp_path / "new")]) == 130
     assert sorted(p.name for p in tmp_path.iterdir()) == ["pump.mcap", "rep"]
+
+
+def test_a_report_folder_whose_parent_is_missing_is_refused(tmp_path, capsys):
+    """-o nodir/sub made both folders, exit 0; every other output refuses a missing folder
+    (user audit). The report's own folder may be new, its parent must exist."""
+    log = write_pump_and_boom(tmp_path / "pump.mcap", [17.0], [0.0])
+    line = _refused(["report", str(log), "-o", str(tmp_path / "nodir" / "sub")], capsys)
+    assert line == f"twin report: {tmp_path / 'nodir'}: -o: folder does not exist"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["pump.mcap"]
 
 
 @pytest.mark.parametrize("case", ["missing", "text", "foreign", "field", "out_is_a_file"])

@@ -174,6 +174,16 @@ def test_bad_options_are_one_line(tmp_path, capsys, args, says):
     assert not out.exists()
 
 
+def test_a_log_folder_whose_parent_is_missing_is_refused(tmp_path, capsys):
+    """--logs nodir/sub made both folders, exit 0 (user audit): the parent must exist."""
+    out = tmp_path / "sweep.csv"
+    assert _sweep("--set", "engine.speed_rpm=1000", "-o", str(out), "--logs",
+                  str(tmp_path / "nodir" / "sub")) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"twin sweep: {tmp_path / 'nodir'}: --logs: folder does not exist"
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_an_existing_table_or_log_needs_force(tmp_path, capsys):
     out, logs = tmp_path / "sweep.csv", tmp_path / "logs"
     out.write_text("an older table")
@@ -483,8 +493,8 @@ def test_a_stop_just_after_a_case_log_is_put_in_place_keeps_the_finished_row(
 
     real = twin.outputs.put_in_place
 
-    def put_then_stopped(part, out, *, replace):
-        real(part, out, replace=replace)
+    def put_then_stopped(part, out, **kwargs):
+        real(part, out, **kwargs)
         if out.suffix == ".mcap":  # a case's log, not the table
             os.kill(os.getpid(), getattr(signal, stop))
 

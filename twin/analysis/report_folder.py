@@ -5,7 +5,8 @@ a half-written report would block (or, with ``--force``, mix with) the next one,
 report that fails must not cost the user the one already there. So every file is first
 drawn under its temporary name (:func:`twin.outputs.part_path`); only when all are drawn
 are they renamed into place, the index last. A failure removes the temporary files and the
-folders the report created; the files already in the folder are untouched.
+folder the report created (only the report's own: its parent must exist); the files already in
+the folder are untouched.
 """
 
 from __future__ import annotations
@@ -53,7 +54,7 @@ def write_report_files(out: Path, writers: Mapping[str, Callable[[Path], object]
     anything is drawn and again (a file that appeared meanwhile) at the rename."""
     finals = [out / name for name in writers]
     check_report_dir(out, finals, field=field, force=force, expected=expected)
-    made = [folder for folder in (out, *out.parents) if not folder.exists()]  # leaf first
+    made = [] if out.exists() else [out]  # its parent exists (check_report_dir)
     parts: list[Path] = []
     placed: list[Path] = []
     try:
@@ -86,7 +87,7 @@ def _rename(part: Path, final: Path, *, force: bool, field: str, expected: str) 
 
 
 def _remove(files: Sequence[Path], folders: Sequence[Path]) -> None:
-    """Undo a failed report: its files, then the folders it made (leaf first, if empty)."""
+    """Undo a failed report: its files, then the folder it made (if empty)."""
     for path in files:
         path.unlink(missing_ok=True)
     for folder in folders:
