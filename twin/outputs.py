@@ -26,6 +26,8 @@ from pathlib import Path
 
 from twin.errors import TwinInputError
 
+#: the command-line switch that lets an output replace an existing file
+FORCE = "--force"
 #: what a file being written is called until it is complete (after the process id)
 PART_SUFFIX = ".part"
 #: a process id as part_path writes it (ASCII digits, no leading zero)
@@ -37,9 +39,10 @@ _NO_HARD_LINKS = {errno.EPERM, errno.ENOTSUP, errno.EOPNOTSUPP, errno.ENOSYS, er
 
 def check_output(out: Path, *, field: str | None, force: bool, suffix: str | None = None,
                  inputs: Mapping[str, Path | str | None] | Iterable[Path | str | None] | None
-                 = None) -> None:
+                 = None, switch: str = FORCE) -> None:
     """Refuse an output path that cannot or must not be written; ``field`` is the option
-    that named it (None: a default path).
+    that named it (None: a default path), ``switch`` what sets ``force`` (``--force``; in
+    the Python API ``overwrite=True``).
 
     ``inputs``: what each input is called in the message (``"input log"``) -> its path, or
     just the paths (each then called "input file"); an output onto an input is refused even
@@ -60,37 +63,49 @@ def check_output(out: Path, *, field: str | None, force: bool, suffix: str | Non
     if suffix is not None and out.suffix.lower() != suffix:
         raise TwinInputError(f"must be a {suffix} file", file=out, field=field,
                              expected=f"a name ending in {suffix}")
-    folder = out.parent
-    if not folder.exists():
-        raise TwinInputError("folder does not exist", file=folder, field=field)
-    if not folder.is_dir():
-        raise TwinInputError("is not a folder", file=folder, field=field)
-    if not os.access(folder, os.W_OK):  # found now, not after the work
-        raise TwinInputError("folder is not writable", file=folder, field=field)
+    check_parent_folder(out, field=field)
     if os.path.lexists(out) and not force:  # a dangling link too: the rename would refuse it
         raise TwinInputError("output exists", file=out, field=field,
-                             expected="a new file name, or --force")
+                             expected=f"a new file name, or {switch}")
     if part_path(out).is_dir():
         raise TwinInputError("is a directory where the output's temporary file goes",
                              file=part_path(out), field=field, expected="no such directory")
 
 
+def check_parent_folder(path: Path, *, field: str | None) -> None:
+    """Refuse an output whose folder does not exist, is not a folder or cannot be written:
+    found now, not after the work; a missing folder is not made (a mistyped path would
+    silently put the output somewhere new)."""
+    folder = path.parent
+    if not folder.exists():
+        raise TwinInputError("folder does not exist", file=folder, field=field)
+    if not folder.is_dir():
+        raise TwinInputError("is not a folder", file=folder, field=field)
+    if not os.access(folder, os.W_OK):
+        raise TwinInputError("folder is not writable", file=folder, field=field)
+
+
 def check_folder(folder: Path, *, field: str, expected: str) -> None:
     """Refuse an output folder that is a file (or inside one) or cannot be written; one that
-    does not exist yet is fine if its nearest existing parent is a writable folder.
-    ``expected``: what the message asks for instead ("a folder for the logs")."""
+    does not exist yet is fine if its parent is a writable folder (as for an output file:
+    :func:`check_parent_folder`). ``expected``: what the message asks for instead ("a
+    folder for the logs")."""
     existing = next(f for f in (folder, *folder.parents) if f.exists())
     if not existing.is_dir():
         raise TwinInputError("is a file", file=existing, field=field,
                              expected=expected)
-    if not os.access(existing, os.W_OK):
-        raise TwinInputError("folder is not writable", file=existing, field=field)
+    if existing == folder:
+        if not os.access(folder, os.W_OK):
+            raise TwinInputError("folder is not writable", file=folder, field=field)
+    else:
+        check_parent_folder(folder, field=field)
 
 
 def make_folder(folder: Path, *, field: str) -> None:
-    """Create an output folder (and its parents); a failure is one line naming it."""
+    """Create an output folder (its parent exists: :func:`check_folder`); a failure is one
+    line naming it."""
     try:
-        folder.mkdir(parents=True, exist_ok=True)
+        folder.mkdir(exist_ok=True)
     except OSError as exc:
         raise TwinInputError(f"cannot create the folder ({exc.strerror})", file=folder,
                              field=field) from None
@@ -149,18 +164,20 @@ def kept_path(out: Path) -> Path:
 
 
 @contextmanager
-def written_atomically(out: Path, *, replace: bool) -> Iterator[Path]:
+def written_atomically(out: Path, *, replace: bool, switch: str | None = FORCE
+                       ) -> Iterator[Path]:
     """Yield the temporary path to write; on success it becomes ``out``, on any failure
     it is removed and ``out`` is untouched.
 
-    ``replace`` (``--force``): an existing ``out`` is replaced. Without it, a file that
-    appeared at ``out`` after :func:`check_output` is left alone, the result is kept at
-    :func:`kept_path` (or the temporary name) and a :class:`TwinInputError` names both."""
+    ``replace`` (``switch``, ``--force``): an existing ``out`` is replaced. Without it, a
+    file that appeared at ``out`` after :func:`check_output` is left alone, the result is
+    kept at :func:`kept_path` (or the temporary name) and a :class:`TwinInputError` names
+    both."""
     part = fresh_part_path(out)
     kept = None
     try:
         yield part
-        put_in_place(part, out, replace=replace)
+        put_in_place(part, out, replace=replace, switch=switch)
     except OutputAppeared as exc:
         kept = exc.kept
         raise
@@ -170,26 +187,28 @@ def written_atomically(out: Path, *, replace: bool) -> Iterator[Path]:
 
 
 class OutputAppeared(TwinInputError):
-    """A file appeared at the output while the command ran; the result is at ``kept``."""
+    """A file appeared at the output while the command ran; the result is at ``kept``.
+    ``switch``: what would have replaced it (None: nothing can, ``twin run``)."""
 
-    def __init__(self, out: Path, kept: Path) -> None:
+    def __init__(self, out: Path, kept: Path, switch: str | None = FORCE) -> None:
+        remedy = f"{switch} to replace it, or another output name" if switch else \
+            "another output name"
         super().__init__(f"a file appeared here while the command ran: not replaced; the "
-                         f"result is in {kept}", file=out,
-                         expected="--force to replace it, or another output name")
+                         f"result is in {kept}", file=out, expected=remedy)
         self.kept = kept
 
 
-def put_in_place(part: Path, out: Path, *, replace: bool) -> None:
-    """Rename the finished ``part`` to ``out``. ``replace`` (``--force``): an existing
-    ``out`` is replaced; without it, one that appeared after :func:`check_output` is left
-    alone and :class:`OutputAppeared` names it and where the result went (beside it, at
-    :func:`kept_path`, else still at ``part``; see :func:`_keep`). A rename that fails is a
-    TwinInputError."""
+def put_in_place(part: Path, out: Path, *, replace: bool, switch: str | None = FORCE) -> None:
+    """Rename the finished ``part`` to ``out``. ``replace`` (``switch``, ``--force``): an
+    existing ``out`` is replaced; without it, one that appeared after :func:`check_output`
+    is left alone and :class:`OutputAppeared` names it and where the result went (beside
+    it, at :func:`kept_path`, else still at ``part``; see :func:`_keep`). A rename that
+    fails is a TwinInputError."""
     try:
         if replace:
             os.replace(part, out)
         elif not put_if_absent(part, out):
-            raise OutputAppeared(out, _keep(part, out))
+            raise OutputAppeared(out, _keep(part, out), switch)
     except OSError as exc:  # e.g. ``out`` became a directory while we worked
         raise TwinInputError(f"cannot write ({exc.strerror})", file=out) from None
 
