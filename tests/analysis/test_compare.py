@@ -225,8 +225,14 @@ def test_user_errors():
     other.add("p_pump", y, "rad")
     with pytest.raises(TwinInputError, match="units differ"):
         compare(series(t, p_pump=y), traces_from_series(other))
-    result = compare(series(t, p_pump=y), series(t, p_pump=y), channels=["p_pump", "swash"])
+    result = compare(series(t, p_pump=y), series(t, p_pump=y, swash=y),
+                     channels=["p_pump", "swash"])
     assert result.skipped == {"swash": "not in the measured log"}
+    with pytest.raises(TwinInputError) as err:  # in neither: was skipped as the above
+        compare(series(t, p_pump=y), series(t, p_pump=y), channels=["p_pump", "p_pmp"],
+                labels=("m.csv", "run.mcap"))
+    assert str(err.value) == ("--channels: no channel 'p_pmp' in m.csv nor in run.mcap "
+                              "(expected a channel of both logs: p_pump)")
 
 
 def test_gates():

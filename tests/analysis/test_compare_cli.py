@@ -173,7 +173,7 @@ def test_imported_mcap_as_measured(tmp_path, capsys):
     (["M", "empty.mcap"], ["empty.mcap", "empty file"]),
     (["M", "M", "--fail-above", "p_pump"], ["--fail-above", "not understood"]),
     (["M", "M", "--offset", "soon"], ["--offset", "auto or a number"]),
-    (["M", "M", "--channels", "x_arm"], ["no channel in common"]),
+    (["M", "M", "--channels", "x_arm"], ["--channels", "no channel 'x_arm' in", "nor in"]),
     # a traceback each: 112 GiB asked for, TypeError while printing, OverflowError
     (["M", "M", "--dt", "1e-9"], ["--dt", "4.9e+08 points", "at least 9.8e-08 s"]),
     (["M", "M", "--dt", "inf"], ["--dt", "inf s", "finite"]),
@@ -193,6 +193,25 @@ def test_bad_inputs_one_line_exit_2(tmp_path, capsys, args, words):
     assert len(lines) == 1 and "Traceback" not in captured.err
     for word in words:
         assert word in lines[0]
+
+
+@pytest.mark.parametrize(("channels", "says"), [
+    # a misspelling: "no channel in common (expected channels in both logs: ...)"
+    ("p_pmp", "--channels: no channel 'p_pmp' in {m} nor in {r} (expected a channel of "
+              "both logs: p_pump, swash)"),
+    # next to a good one it was skipped as "not in the measured log" and exit 0
+    ("p_pump,p_pmp", "--channels: no channel 'p_pmp' in {m} nor in {r} (expected a channel "
+                     "of both logs: p_pump, swash)"),
+    ("q_pump", "--channels: no requested channel is in both logs: 'q_pump' not in {m} "
+               "(expected a channel of both logs: p_pump, swash)"),
+])
+def test_a_channel_the_logs_lack_is_named(tmp_path, capsys, channels, says):
+    measured = write_field_csv(tmp_path / "m.csv", T[:200])
+    run = write_run_log(tmp_path / "run.mcap", duration=2.0)
+    assert main(["compare", str(measured), str(run), "--channels", channels]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err == f"twin compare: {says.format(m=measured, r=run)}\n"
 
 
 def test_channel_paired_with_another_run_field(tmp_path, capsys):

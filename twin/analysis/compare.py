@@ -441,6 +441,8 @@ def compare(measured: Mapping[str, Trace], twin: Mapping[str, Trace], *,
     if dt_s is not None:
         check_positive_seconds(dt_s, "--dt")
     wanted = list(channels) if channels is not None else list(measured)
+    if channels is not None:
+        _check_requested(wanted, measured, twin, labels)
     skipped: dict[str, str] = {}
     names = []
     for name in wanted:
@@ -455,6 +457,11 @@ def compare(measured: Mapping[str, Trace], twin: Mapping[str, Trace], *,
             skipped[name] = "no valid measured samples"
         else:
             names.append(name)
+    if not names and channels is not None:
+        lacking = "; ".join(f"{n!r} {_why_not(n, why, measured, labels)}"
+                            for n, why in skipped.items())
+        raise TwinInputError(f"no requested channel is in both logs: {lacking}",
+                             field="--channels", expected=_channels_of(measured, twin, labels))
     if not names:
         raise TwinInputError("no channel in common",
                              expected="channels in both logs: measured "
@@ -503,6 +510,36 @@ def compare(measured: Mapping[str, Trace], twin: Mapping[str, Trace], *,
     cycle = cycle_figures(grid, aligned, {n: meas[n].unit for n in names})
     return Comparison(offset_s, estimated, window, dt_s, (float(grid[0]), float(grid[-1])),
                       grid, figures, cycle, aligned, skipped, notes)
+
+
+def _check_requested(wanted: list[str], measured: Mapping[str, Trace],
+                     twin: Mapping[str, Trace], labels: tuple[str, str]) -> None:
+    """A requested channel neither log has is a misspelling (``--channels p_pmp``): it
+    was skipped as "not in the measured log", or "no channel in common" without naming
+    it. One that only one log lacks is skipped (and listed) as before."""
+    unknown = [n for n in wanted if n not in measured and n not in twin]
+    if unknown:
+        names = ", ".join(repr(n) for n in unknown)
+        raise TwinInputError(f"no channel {names} in {labels[0]} nor in {labels[1]}",
+                             field="--channels", expected=_channels_of(measured, twin, labels))
+
+
+def _why_not(name: str, why: str, measured: Mapping[str, Trace],
+             labels: tuple[str, str]) -> str:
+    """A skipped channel's reason with the log it is missing from named by its label."""
+    if why.startswith("not in"):
+        return f"not in {labels[0] if name not in measured else labels[1]}"
+    return why
+
+
+def _channels_of(measured: Mapping[str, Trace], twin: Mapping[str, Trace],
+                 labels: tuple[str, str]) -> str:
+    """The channels a --channels entry can name: the shared ones, or each log's."""
+    shared = [n for n in measured if n in twin]
+    if shared:
+        return "a channel of both logs: " + ", ".join(shared)
+    return (f"a channel of both logs; {labels[0]} has {', '.join(measured) or 'none'}, "
+            f"{labels[1]} has {', '.join(twin) or 'none'}")
 
 
 # --------------------------------------------------------------------------- gates
