@@ -78,6 +78,13 @@ def test_bad_inputs_are_refused_before_the_run(kwargs, field):
     assert field in str(err.value)
 
 
+def test_a_value_of_the_wrong_type_reads_as_on_the_command_line():
+    with pytest.raises(TwinInputError) as err:
+        run(TABLE_7_10, overrides={"engine.speed_rpm": "1500 r/min"})
+    assert str(err.value).endswith("engine.speed_rpm: '1500 r/min' is not a number (expected a "
+                                   "number in r/min; the unit is in the key's name)")
+
+
 def test_the_log_records_the_overrides_as_twin_run_set_does(tmp_path):
     """The API's log and a ``twin run --set`` log of the same override carry the same
     overrides.txt and metadata (one recorder helper for run, sweep and the API)."""

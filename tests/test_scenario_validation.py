@@ -72,10 +72,10 @@ CASES = [  # (source, edit, field, words the message must hold)
     (DIG, _second_via("x_m", math.inf), "operator.via[2].x_m", "finite"),
     (DIG, _second_via("x_m", 1e300), "operator.via[2].x_m", "<= 100"),
     # strings and booleans for numbers (pydantic lax mode took them), audit #9
-    (TABLE, _set("engine", "speed_rpm", "1000"), "engine.speed_rpm", "valid number"),
-    (TABLE, _set("engine", "speed_rpm", True), "engine.speed_rpm", "valid number"),
-    (TABLE, _set("run", "duration_s", True), "run.duration_s", "valid number"),
-    (TABLE, _set("run", "duration_s", "0.3"), "run.duration_s", "valid number"),
+    (TABLE, _set("engine", "speed_rpm", "1000"), "engine.speed_rpm", "is not a number"),
+    (TABLE, _set("engine", "speed_rpm", True), "engine.speed_rpm", "is not a number"),
+    (TABLE, _set("run", "duration_s", True), "run.duration_s", "is not a number"),
+    (TABLE, _set("run", "duration_s", "0.3"), "run.duration_s", "is not a number"),
     # a step so small the run never ends, a log rate that logs one sample (#11, minor)
     (TABLE, _set("run", "macro_step_ms", 1e-7), "run.macro_step_ms", ">= 0.01"),
     (TABLE, _set("run", "log_rate_hz", 1e-6), "run.log_rate_hz", ">= 1"),
@@ -104,6 +104,67 @@ def test_bad_values_are_refused_in_one_line_naming_file_and_field(source, edit, 
     assert words in line and "\n" not in line
     if words == "finite":  # nan used to be reported as 'less than or equal to 3600' (#15)
         assert "less than" not in line and "greater than" not in line
+
+
+TYPE_CASES = [  # (source, edit, the line): pydantic's "Input should be a valid number" was
+    # the one message without an "(expected ...)" part (user audit, round 8)
+    (TABLE, _set("engine", "speed_rpm", "1500 rpm"),
+     "engine.speed_rpm: '1500 rpm' is not a number (expected a number in r/min; the unit is "
+     "in the key's name)"),
+    (TABLE, _set("engine", "speed_rpm", True),
+     "engine.speed_rpm: true is not a number (expected a number in r/min; the unit is in the "
+     "key's name)"),
+    (TABLE, _boom_table("time_s", 1, "1 s"),
+     "operator.valve[1].time_s[2]: '1 s' is not a number (expected a number in s; the unit "
+     "is in the key's name)"),
+    (DIG, _set("operator", "feedback_gain_1_s", "4"),
+     "operator.feedback_gain_1_s: '4' is not a number (expected a number in 1/s; the unit is "
+     "in the key's name)"),
+    (DIG, _set("circuit", "pump_displacement_cm3_r", "84 cc"),
+     "circuit.pump_displacement_cm3_r: '84 cc' is not a number (expected a number in cm3/r; "
+     "the unit is in the key's name)"),
+    (TABLE, _set("run", "duration_s", math.inf),
+     "run.duration_s: inf is not a finite number (expected a finite number in s; the unit is "
+     "in the key's name)"),
+    (TABLE, _set("soil", "type", 5), "soil.type: 5 is not a string (expected a string, quoted "
+                                     "in TOML)"),
+]
+
+
+@pytest.mark.parametrize("source,edit,line", TYPE_CASES)
+def test_a_value_of_the_wrong_type_says_what_the_field_holds(source, edit, line):
+    doc = _doc(source)
+    edit(doc)
+    with pytest.raises(TwinInputError) as info:
+        parse_scenario(doc, "my.toml")
+    assert info.value.one_line() == f"my.toml: {line}"
+
+
+def _numbers(model: type, prefix: str = "") -> list[str]:
+    """The dotted names of every number field of a scenario model, nested models too."""
+    import typing  # noqa: PLC0415
+
+    from pydantic import BaseModel  # noqa: PLC0415
+
+    names = []
+    for name, info in model.model_fields.items():
+        args = [info.annotation, *typing.get_args(info.annotation)]
+        args += [a for arg in args for a in typing.get_args(arg)]
+        nested = [a for a in args if isinstance(a, type) and issubclass(a, BaseModel)]
+        if nested:
+            names += _numbers(nested[0], f"{prefix}{name}.")
+        elif float in args:
+            names.append(prefix + name)
+    return names
+
+
+def test_every_number_of_a_scenario_names_its_unit():
+    from twin.scenario import key_unit  # noqa: PLC0415
+
+    numbers = _numbers(Scenario)
+    assert "engine.speed_rpm" in numbers and "operator.via.t_s" in numbers
+    assert "operator.valve.opening_pct" in numbers
+    assert [n for n in numbers if key_unit(n) is None] == []
 
 
 def _parsed(source: Path, edit: Callable[[dict], None]) -> Scenario:

@@ -301,6 +301,50 @@ def _loc(err: dict[str, Any]) -> str:
     return name
 
 
+#: a scenario key's unit suffix -> the unit it names, the longer suffix first (``_1_s`` before
+#: ``_s``); every number of a scenario has one (tests/test_scenario.py checks it)
+KEY_UNITS = {"_cm3_r": "cm3/r", "_1_s": "1/s", "_rpm": "r/min", "_kpa": "kPa", "_bar": "bar",
+             "_pct": "%", "_deg": "deg", "_mm": "mm", "_ms": "ms", "_hz": "Hz", "_m": "m",
+             "_s": "s"}
+
+#: pydantic's type errors -> what the field holds, for "'x' is not <a number>"
+_TYPE_ERRORS = {"float_type": "a number", "float_parsing": "a number", "int_type": "a number",
+                "finite_number": "a finite number", "string_type": "a string",
+                "bool_type": "true or false", "list_type": "a list", "model_type": "a table",
+                "dict_type": "a table"}
+
+
+def key_unit(key: str) -> str | None:
+    """The unit a scenario key names by its suffix: ``speed_rpm`` -> ``r/min``."""
+    return next((u for suffix, u in KEY_UNITS.items() if key.endswith(suffix)), None)
+
+
+def _toml_text(value: Any) -> str:
+    """A value as the user wrote it: ``'1500 rpm'``, ``true``, ``3``, ``a list``."""
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, dict | list):
+        return "a table" if isinstance(value, dict) else "a list"
+    return repr(value)
+
+
+def _type_problem(err: dict[str, Any]) -> tuple[str, str] | None:
+    """(problem, expected) of a pydantic type error ("Input should be a valid number",
+    the one message without an expected part), or None for other errors."""
+    wanted = _TYPE_ERRORS.get(err.get("type", ""))
+    if wanted is None:
+        return None
+    problem = f"{_toml_text(err.get('input'))} is not {wanted}"
+    if "number" not in wanted:
+        quoted = ", quoted in TOML" if wanted == "a string" else ""
+        return problem, wanted + quoted
+    key = next((p for p in reversed(err.get("loc", ())) if isinstance(p, str)), "")
+    unit = key_unit(key)
+    if unit is None:
+        return problem, wanted
+    return problem, f"{wanted} in {unit}; the unit is in the key's name"
+
+
 def _expected(err: dict[str, Any]) -> str:
     kind = err.get("type", "")
     if kind == "extra_forbidden":
@@ -423,10 +467,13 @@ def parse_scenario(doc: dict[str, Any], file: str = "<scenario>") -> Scenario:
         errors = sorted(exc.errors(), key=lambda e: e.get("type") != "extra_forbidden")
         err = errors[0]
         msg = err.get("msg", "invalid").removeprefix("Value error, ")
+        expected = _expected(err)
         if err.get("type") == "extra_forbidden":
             msg = "unknown key"
+        elif _type_problem(err) is not None:
+            msg, expected = _type_problem(err)
         raise TwinInputError(msg, file=file, field=_loc(err) or None,
-                             expected=_expected(err) or None) from None
+                             expected=expected or None) from None
     parameter_overrides(sc, file)
     return sc
 

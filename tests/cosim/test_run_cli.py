@@ -387,6 +387,9 @@ def test_set_naming_a_directory_says_so(tmp_path, capsys, key, kind, quote):
 @pytest.mark.parametrize("sets, words", [
     (["engine.speed_rpm=1500,2000"], "one value per --set"),
     (["engine.speed_rpm=fast"], "--set engine.speed_rpm=fast"),
+    # "engine.speed_rpm: Input should be a valid number", without the unit (user audit)
+    (["engine.speed_rpm=1500 rpm"], "engine.speed_rpm: '1500 rpm' is not a number (expected "
+                                    "a number in r/min; the unit is in the key's name)"),
     (["engine.nope=1"], "unknown key"),
     (["engine.speed_rpm=1500", "engine.speed_rpm=2000"], "set twice"),
     (["speed"], "KEY="),

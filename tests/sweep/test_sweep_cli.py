@@ -133,6 +133,9 @@ def test_a_diverged_case_is_recorded_and_the_sweep_goes_on(tmp_path, capsys):
     (["soil.type=clay,peat"], "--set soil.type=peat: soil.type: unknown soil type"),
     (["initial.boom_mm=1900,2900"], "--set initial.boom_mm=2900: initial.boom_mm:"),  # stroke
     (["engine=3"], "--set engine=3: engine: is a table"),
+    (["engine.speed_rpm=1000,1500 rpm"],  # was "Input should be a valid number"
+     "--set engine.speed_rpm=1500 rpm: engine.speed_rpm: '1500 rpm' is not a number (expected "
+     "a number in r/min; the unit is in the key's name)"),
     (["operator.valve[4].time_s=1"], "--set operator.valve[4].time_s=1: operator.valve[4]"),
     (["run.macro_step_ms=5", "engine.speed_rpm=1000"],  # log rate above the step rate
      "--set run.macro_step_ms=5, engine.speed_rpm=1000: run.log_rate_hz above"),
