@@ -1018,8 +1018,8 @@ def simulate(model: TwinModel, *, on_sample: Callable[[TwinState], None] | None 
                     on_sample(s)
                 if progress and k % 100 == 0:
                     progress(s.t)
-    except SimulationDiverged:
-        stats.finish(model, s, time.perf_counter() - wall0, "diverged")
+    except SimulationDiverged as exc:  # the figures so far go with it (twin run --json)
+        exc.summary = stats.finish(model, s, time.perf_counter() - wall0, "diverged")
         raise
     except KeyboardInterrupt:
         status = "interrupted"

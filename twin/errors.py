@@ -7,6 +7,7 @@ The CLI turns it into one line on stderr and exit status 2, without a traceback.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 
 class TwinInputError(Exception):
@@ -39,4 +40,14 @@ class TwinInputError(Exception):
 
 
 class SimulationDiverged(RuntimeError):
-    """A run left the physically meaningful region (NaN, runaway pressure...)."""
+    """A run left the physically meaningful region (NaN, runaway pressure...).
+
+    ``summary``: the run's figures up to the last good step (a
+    :class:`twin.cosim.RunSummary` with status ``"diverged"``) when the run got that far;
+    ``log``: where the log of the run so far was kept, if anywhere."""
+
+    def __init__(self, message: str, *, summary: Any = None,
+                 log: str | Path | None = None) -> None:
+        super().__init__(message)
+        self.summary = summary
+        self.log = log

@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from twin.cli import main
+from twin.errors import SimulationDiverged
 from twin.resources import bundled_path
 
 TABLE = bundled_path("scenarios", "table-7-10-duty-cycle.toml")
@@ -194,6 +195,36 @@ def test_a_nan_pilot_is_a_divergence_with_a_failed_log(tmp_path, monkeypatch, ca
     assert "operator command not finite at t = 0.050 s" in err and len(err.splitlines()) == 1
     assert not out.exists()
     assert _status(tmp_path / "run.failed.mcap").startswith("failed: operator command not")
+
+
+def test_json_of_a_diverged_run_is_its_figures_so_far(tmp_path, capsys):
+    """--json printed nothing on stdout for a run that diverged (user audit, round 8)."""
+    out = tmp_path / "run.mcap"
+    argv = ["run", str(TABLE), "-o", str(out), "--json", "--duration-s", "0.05",
+            "--set", "run.divergence_pressure_bar=25"]  # below the standby pressure
+    assert main(argv) == 3
+    captured = capsys.readouterr()
+    fig = json.loads(captured.out)  # strict JSON: one object, nothing else on stdout
+    assert fig["status"] == "diverged" and fig["t_end_s"] == 0.0
+    assert fig["log"] == str(tmp_path / "run.failed.mcap")
+    assert fig["fc_dp_mean_bar"] is None  # never moved: undefined, null
+    assert captured.err.count("\n") == 1 and "simulation diverged" in captured.err
+
+
+@pytest.mark.parametrize("error, status, code, says", [
+    (SimulationDiverged("injected at step 150"), "diverged", 3, "simulation diverged: "),
+    (KeyboardInterrupt(), "interrupted", 130, "interrupted"),
+])
+def test_json_of_a_run_stopped_midway_has_its_status(tmp_path, monkeypatch, capsys,
+                                                     error, status, code, says):
+    _stop_at_step(monkeypatch, 150, error)
+    argv = ["run", str(TABLE), "--no-log", "--json", "--duration-s", "0.3"]
+    assert main(argv) == code
+    captured = capsys.readouterr()
+    fig = json.loads(captured.out)
+    assert fig["status"] == status and fig["t_end_s"] == pytest.approx(0.149)
+    assert fig["e_engine_kj"] > 0 and "log" not in fig
+    assert captured.err.startswith(f"twin run: {says}") and captured.err.count("\n") == 1
 
 
 def _no_model_build(monkeypatch):

@@ -92,16 +92,28 @@ def execute(args: argparse.Namespace) -> int:
     try:
         summary, log = _run(model, duration, out, str(path), quiet=args.quiet or args.json,
                             overrides=overrides)
+    except SimulationDiverged as exc:  # --json: the figures so far, then the stderr line
+        if args.json and exc.summary is not None:
+            print(jsonout.dumps(_figures(exc.summary, exc.log)))
+        raise
     finally:
         signal.signal(signal.SIGTERM, previous)
-    figures = summary.to_json()
-    if log is not None:
-        figures["log"] = str(log)
+    figures = _figures(summary, log)
     if args.json:
         print(jsonout.dumps(figures))
     else:
         _print_summary(sc.meta.name or path.name, figures, log)
+    if summary.status == "interrupted":  # as a Ctrl-C outside the step loop says it
+        print("twin run: interrupted", file=sys.stderr)
     return 0 if summary.status == "complete" else 130
+
+
+def _figures(summary: RunSummary, log: Path | str | None) -> dict:
+    """The summary's JSON figures, with where the log went."""
+    figures = summary.to_json()
+    if log is not None:
+        figures["log"] = str(log)
+    return figures
 
 
 def _checked_duration(arg: float | None, scenario_s: float, macro_step_ms: float) -> float:
@@ -177,7 +189,8 @@ def _run(model: TwinModel, duration: float, out: Path | None, scenario: str, *,
         log = _put_log(recorder, out, _status_of(exc))
         if isinstance(exc, SimulationDiverged):
             kept = f"; the log so far is in {log}" if log is not None else ""
-            raise SimulationDiverged(f"{scenario}: {exc}{kept}") from None
+            raise SimulationDiverged(f"{scenario}: {exc}{kept}", summary=exc.summary,
+                                     log=log) from None
         raise
     return summary, _put_log(recorder, out, summary.status)
 
