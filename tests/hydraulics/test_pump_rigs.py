@@ -197,6 +197,32 @@ def test_cli_json(capsys):
     assert _cli(["fc-steady", "--no-such-flag", "1"]) == 2
 
 
+def test_list_as_json_is_names_and_descriptions(capsys):
+    """--list --json exited 2 "unrecognized arguments: --json" (user audit, round 8)."""
+    from twin import cli  # noqa: PLC0415
+    assert cli.main(["bench", "--list", "--json"]) == 0
+    listed = json.loads(capsys.readouterr().out)
+    assert listed == {spec.name: spec.help for spec in registry.list_rigs()}
+    assert "pump-destroke" in listed and "dpx-dual" in listed
+
+
+def test_series_without_json_is_refused(capsys):
+    """--series without --json was silently ignored."""
+    from twin import cli  # noqa: PLC0415
+    assert cli.main(["bench", "fc-steady", "--series"]) == 2
+    captured = capsys.readouterr()
+    assert captured.err == ("twin bench: --series: time series are printed in the JSON only "
+                            "(expected --json as well)\n") and captured.out == ""
+
+
+def test_help_names_set_and_series(capsys):
+    from twin import cli  # noqa: PLC0415
+    with pytest.raises(SystemExit):
+        cli.main(["bench", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "--set KEY=VALUE" in text and "--series (with --json)" in text
+
+
 def test_cli_bad_params_file(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text(data_path("mvp60.toml").read_text().replace(

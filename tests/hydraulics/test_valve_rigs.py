@@ -87,7 +87,7 @@ def test_pump_valve_margin_while_regulating(margin):
     assert 15.0 <= s["dp_fc_regulating_min_bar"] <= s["dp_fc_regulating_max_bar"] <= 19.0
     q = margin.series["q_port_a"]
     assert np.all(np.diff(q) >= -0.05 * LPM)  # port flow grows with spool travel
-    assert abs(s["energy_closure"]) < 0.01
+    assert abs(s["energy_closure_rel_error"]) < 0.01
 
 
 @pytest.mark.xfail(strict=True, reason="stand-by is set by the MVP 60 flow compensator: the "
@@ -118,7 +118,7 @@ def test_pressure_peak_closes_the_piston_check():
     assert np.all(r.series["s1_q_meter_in"][plateau] > 0.0)  # inlet -> valve only
     assert s["backflow_at_peak_lpm"] == 0.0
     assert s["q_port_before_peak_lpm"] > 30.0
-    assert abs(s["energy_closure"]) < 0.01
+    assert abs(s["energy_closure_rel_error"]) < 0.01
 
 
 @pytest.mark.parametrize("p_peak_bar", [230.0, 300.0])
@@ -208,13 +208,16 @@ def test_notch_flow_force_would_close_the_compensator(monkeypatch):
 def test_rig_energy_balance_closes(rig, kw):
     """Input energy = losses + delivered work + stored energy (from the states) within 1 %."""
     r = run_rig(rig, **kw)
-    assert abs(r.scalars["energy_closure"]) < 0.01
+    assert abs(r.scalars["energy_closure_rel_error"]) < 0.01
     assert r.scalars["energy_losses_kJ"] > 0.1 * r.scalars["energy_input_kJ"]
 
 
 def test_dual_ramp_drives_both_ports():
     r = run_rig("dpx-dual", t_end_s=5.0)
     assert r.scalars["q1_hold_lpm"] > 20 and r.scalars["q2_hold_lpm"] > 20
+    # the units are in the names ("swash_hold", "energy_closure" had none)
+    assert r.scalars["swash_hold_fraction"] > 0.5  # of the full swash angle: both open
+    assert "swash_hold" not in r.scalars and "energy_closure" not in r.scalars
     x1, x2 = r.series["s1_x_spool"], r.series["s2_x_spool"]
     assert x1.max() > 6.0 * MM and x2.min() < -6.0 * MM
 

@@ -190,8 +190,13 @@ def _check_range(rig_name: str, flag: str, decl: ParamDecl, value: Any) -> None:
 def configure_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("name", nargs="?", help="rig name (see --list)")
     parser.add_argument("--list", action="store_true", help="list the rigs and their flags")
+    # after --list (a rig's --json comes after its name, in rig_args)
+    parser.add_argument("--json", action="store_true",
+                        help="with --list: one JSON object, rig name -> description")
     parser.add_argument("rig_args", nargs=argparse.REMAINDER,
-                        help="rig flags (--FLAG VALUE ...), --params FILE, --json")
+                        help="rig flags (--FLAG VALUE ...), --params FILE, --set KEY=VALUE "
+                             "(a pump or valve parameter with its unit, repeatable), --json, "
+                             "--series (with --json); twin bench NAME --help lists them")
 
 
 #: words a boolean rig flag takes (any case); anything else is refused, not read as False
@@ -241,14 +246,22 @@ def _print_table(result: RigResult) -> None:
         print(f"  note: {note}")
 
 
+def _print_list(as_json: bool) -> None:
+    """The rigs: a table of names, descriptions and flags, or ``{name: description}``."""
+    if as_json:
+        print(jsonout.dumps({spec.name: spec.help for spec in list_rigs()}, indent=1))
+        return
+    for spec in list_rigs():
+        flags = " ".join(f"{_flag(k)} {v[1]}" for k, v in spec.params.items())
+        print(f"{spec.name:<18} {spec.help}")
+        if flags:
+            print(f"{'':<18} {flags}")
+
+
 def run_cli(args: argparse.Namespace) -> int:
     """Execute ``twin bench``: list rigs, or run one and print its result."""
     if args.list or not args.name:
-        for spec in list_rigs():
-            flags = " ".join(f"{_flag(k)} {v[1]}" for k, v in spec.params.items())
-            print(f"{spec.name:<18} {spec.help}")
-            if flags:
-                print(f"{'':<18} {flags}")
+        _print_list(as_json=getattr(args, "json", False))
         return 0
     spec = get_rig(args.name)
     parser = _rig_parser(spec)
@@ -256,6 +269,10 @@ def run_cli(args: argparse.Namespace) -> int:
         ns = parser.parse_args(args.rig_args)
     except SystemExit as exc:  # argparse already printed its one-line usage error
         return 0 if exc.code == 0 else 2
+    ns.json = ns.json or getattr(args, "json", False)  # given before the rig's name
+    if ns.series and not ns.json:  # the table has no place for series: it was ignored
+        raise TwinInputError("time series are printed in the JSON only", field="--series",
+                             expected="--json as well")
     kwargs = {_ident(k): getattr(ns, _ident(k)) for k in spec.params}
     result = run_rig(spec.name, params_file=ns.params_file, sets=ns.sets, **kwargs)
     if ns.json:

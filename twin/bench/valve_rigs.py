@@ -89,7 +89,7 @@ def _series(circuit: Circuit, traj: Trajectory, names: dict[str, str]) -> TimeSe
 def _energy_scalars(circuit: Circuit, traj: Trajectory) -> dict[str, float]:
     eb = energy_balance(circuit, traj)
     out = {"energy_input_kJ": eb["input"] / 1e3, "energy_losses_kJ": eb["losses"] / 1e3,
-           "energy_outputs_kJ": eb["outputs"] / 1e3, "energy_closure": eb["closure"]}
+           "energy_outputs_kJ": eb["outputs"] / 1e3, "energy_closure_rel_error": eb["closure"]}
     by_kind: dict[str, float] = {}
     for key, val in eb.items():
         if key.startswith("loss."):
@@ -262,7 +262,7 @@ def dpx_dual(speed_rpm: float = 1000.0, p_load1_bar: float = 100.0, p_load2_bar:
         "q1_hold_lpm": float(np.mean(ts["s1_q_port_a"][hold])) / LPM,
         "q2_hold_lpm": float(np.mean(ts["s2_q_port_b"][hold])) / LPM,
         "p_supply_hold_bar": float(np.mean(ts["p_supply"][hold])) / BAR,
-        "swash_hold": float(np.mean(ts["pump_swash_fraction"][hold])),
+        "swash_hold_fraction": float(np.mean(ts["pump_swash_fraction"][hold])),
         "wall_s": traj.wall_s,
         "realtime_factor": t_end_s / traj.wall_s,
     }
