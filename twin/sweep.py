@@ -113,12 +113,28 @@ def field_path(key: str, where: str) -> list[tuple[str, int | None]]:
     parts = []
     for segment in key.split("."):
         m = _SEGMENT.match(segment)
+        if m is None and _ZERO_INDEX.match(segment):
+            _refuse_index_zero(key, segment, where)
         if m is None:
             raise TwinInputError(f"bad field path {key!r}", field=where,
                                  expected="a dotted scenario field such as circuit.ls_bleed_mm "
                                           "or operator.via[2].t_s")
         parts.append((m[1], int(m[2]) if m[2] else None))
     return parts
+
+
+#: a list entry given from 0 (``operator.via[0]``): the paths count from 1, as the errors do
+_ZERO_INDEX = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)\[0+\]$")
+#: how the scenario's lists are called in "... are numbered from 1"
+_LIST_NAMES = {"via": "via points", "valve": "valve tables"}
+
+
+def _refuse_index_zero(key: str, segment: str, where: str) -> None:
+    name = _ZERO_INDEX.match(segment)[1]
+    first = key.replace(segment, f"{name}[1]", 1)
+    what = _LIST_NAMES.get(name, f"{name} entries")
+    raise TwinInputError(f"bad field path {key!r}: {what} are numbered from 1", field=where,
+                         expected=f"{first} for the first")
 
 
 def _split_values(rhs: str, where: str) -> list[str]:

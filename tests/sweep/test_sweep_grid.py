@@ -55,7 +55,10 @@ def test_a_path_is_a_string_without_quotes():
     ("engine.speed_rpm=1,,2", "empty value"),
     ("engine.speed_rpm=1e", "cannot read the value '1e'"),
     ("engine..speed_rpm=1", "bad field path"),
-    ("operator.via[0].t_s=1", "bad field path"),
+    ("operator.via[0].t_s=1", "bad field path 'operator.via[0].t_s': via points are numbered "
+                              "from 1 (expected operator.via[1].t_s for the first)"),
+    ("operator.valve[00].time_s=1", "valve tables are numbered from 1 (expected "
+                                    "operator.valve[1].time_s for the first)"),
     ("x=[1, 2]", "cannot read"),  # the comma splits it: not one value
     ("x={a = 1}", "not a single value"),
     # both were "cannot read the value": say what is wrong
