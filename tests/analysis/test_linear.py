@@ -14,7 +14,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from twin.analysis.linear import CoupledRates, linearise, modes_of
+from twin.analysis.linear import CoupledRates, Mode, linearise, modes_of
 from twin.cli import main
 from twin.cosim import TwinModel, simulate
 from twin.hydraulics.cylinder import chamber_volumes, stroke_position
@@ -359,3 +359,15 @@ def test_twin_modes_refuses_a_held_output_and_holding_everything(capsys, monkeyp
     every = [a for n in model_names(model)[0] for a in ("--hold", n)]
     assert main(["modes", "--at-s", "0.5", *every]) == 2
     assert "every state is held" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("eigenvalue, shown", [
+    (2 * math.pi * 10 * complex(-0.6, 0.8),
+     "Mode(oscillatory, 10 Hz, damping ratio 0.6, eigenvalue -37.7+50.27j 1/s)"),
+    (complex(-3.0, 0.0), "Mode(real, 0.4775 Hz, damping ratio 1, eigenvalue -3+0j 1/s)"),
+    (0j, "Mode(neutral, 0 Hz, damping ratio n/a, eigenvalue 0+0j 1/s)"),
+])
+def test_a_mode_shows_its_kind_frequency_and_damping(eigenvalue, shown):
+    """repr was Mode(eigenvalue=(-37.69...+50.26...j)): the eigenvalue alone."""
+    mode = Mode(eigenvalue, (("boom.p_head", 1.0),))
+    assert repr(mode) == shown and str(mode) == shown

@@ -180,6 +180,14 @@ class Mode:
             return math.inf
         return -1.0 / self.eigenvalue.real
 
+    def __repr__(self) -> str:
+        """What a mode is at a glance (the dataclass repr showed the eigenvalue alone):
+        ``Mode(oscillatory, 10 Hz, damping ratio 0.6, eigenvalue -37.7+50.27j 1/s)``."""
+        zeta = "n/a" if self.neutral else f"{self.damping_ratio:.3g}"
+        lam = self.eigenvalue
+        return (f"Mode({self.kind}, {self.natural_frequency_hz:.4g} Hz, damping ratio {zeta}, "
+                f"eigenvalue {lam.real:.4g}{lam.imag:+.4g}j 1/s)")
+
     def dominant(self, share: float = 0.1) -> tuple[tuple[str, float], ...]:
         """The states with at least ``share`` of the participation, largest first."""
         return tuple((n, p) for n, p in self.participation if p >= share)
