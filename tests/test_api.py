@@ -78,6 +78,18 @@ def test_bad_inputs_are_refused_before_the_run(kwargs, field):
     assert field in str(err.value)
 
 
+def test_a_diverged_run_names_its_scenario(tmp_path):
+    """The CLI's message named the scenario file, the API's did not."""
+    from twin.errors import SimulationDiverged  # noqa: PLC0415
+
+    with pytest.raises(SimulationDiverged) as err:
+        run(TABLE_7_10, duration_s=0.05, log=tmp_path / "run.mcap",
+            overrides={"run.divergence_pressure_bar": 25})  # below the standby pressure
+    assert str(err.value).startswith(f"{TABLE_7_10}: hydraulic state not finite or above 25 bar")
+    assert err.value.summary.status == "diverged"
+    assert list(tmp_path.iterdir()) == []  # no log, no .part left
+
+
 def test_a_value_of_the_wrong_type_reads_as_on_the_command_line():
     with pytest.raises(TwinInputError) as err:
         run(TABLE_7_10, overrides={"engine.speed_rpm": "1500 r/min"})

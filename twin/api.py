@@ -91,6 +91,7 @@ def run(scenario: str | Path | None = None, *, duration_s: float | None = None,
     diverges (its log is not kept: ``twin run`` keeps it). A KeyboardInterrupt ends the run
     early: the result then has ``summary["status"] == "interrupted"``."""
     from twin.cosim import TwinModel, simulate  # noqa: PLC0415
+    from twin.errors import SimulationDiverged  # noqa: PLC0415
     from twin.io.reader import RunLog  # noqa: PLC0415
     from twin.io.sim_log import RunRecorder  # noqa: PLC0415
     from twin.jsonvalues import json_values  # noqa: PLC0415
@@ -114,8 +115,10 @@ def run(scenario: str | Path | None = None, *, duration_s: float | None = None,
         recorder = RunRecorder(part, model, overrides=override_texts(overrides or {}))
         try:
             state, summary = simulate(model, on_sample=recorder, duration=duration)
-        except BaseException:
+        except BaseException as exc:
             recorder.close("failed")
+            if isinstance(exc, SimulationDiverged):  # named by its scenario, as twin run does
+                raise SimulationDiverged(f"{path}: {exc}", summary=exc.summary) from None
             raise
         recorder.close(summary.status)
     return RunResult(json_values(summary.to_json()), RunLog.open(log_path), model, state, tmp)
