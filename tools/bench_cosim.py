@@ -5,7 +5,8 @@
 For the Table 7.10 cycle, the clay dig cycle (1500 r/min) and the clay dig-swing-dump cycle
 (the swing drive's fourth section in the circuit) it runs, in the same process:
 the co-simulation alone, and with the 1 kHz MCAP log; it reports the real-time factor
-(simulated time / wall time) of each and the cost ratio of logging. ``--profile`` adds a
+(simulated time / wall time) of each and the cost ratio of logging (from CPU time: a wall-time
+ratio said 0.71, the log saving time, on a noisy run). ``--profile`` adds a
 cProfile breakdown of one logged run grouped by subsystem (hydraulic step, mechanics, soil,
 logging, operator, bookkeeping). Timings on a shared 2-core machine vary by ~20 %; the CPU
 time per simulated second (time.process_time) is steadier than the wall time.
@@ -84,16 +85,29 @@ def main() -> None:
     for name in SCENARIOS:
         t_sim, wall_plain, cpu_plain = run(name, args.duration_s, log=False)
         _, wall_log, cpu_log = run(name, args.duration_s, log=True)
-        print(f"{name}: {t_sim:.1f} s simulated")
-        print(f"  real-time factor, no log      {t_sim / wall_plain:6.2f}x  ({wall_plain:.2f} s)")
-        print(f"  real-time factor, 1 kHz log   {t_sim / wall_log:6.2f}x  ({wall_log:.2f} s)")
-        # CPU time is steadier than wall time on a shared machine
-        print(f"  CPU s per simulated s, no log {cpu_plain / t_sim:7.3f}")
-        print(f"  CPU s per simulated s, log    {cpu_log / t_sim:7.3f}")
-        print(f"  logging cost ratio            {wall_log / wall_plain:6.2f}")
-        print(f"  goal 50x: reached {100 * (t_sim / wall_log) / 50:.0f} % of it (with log)")
+        for line in report(name, t_sim, (wall_plain, cpu_plain), (wall_log, cpu_log)):
+            print(line)
         if args.profile:
             profile(name, args.duration_s)
+
+
+def report(name: str, t_sim: float, plain: tuple[float, float],
+           logged: tuple[float, float]) -> list[str]:
+    """The lines of one scenario; ``plain`` and ``logged``: (wall, CPU) seconds of the runs
+    without and with the log."""
+    (wall_plain, cpu_plain), (wall_log, cpu_log) = plain, logged
+    return [
+        f"{name}: {t_sim:.1f} s simulated",
+        f"  real-time factor, no log      {t_sim / wall_plain:6.2f}x  ({wall_plain:.2f} s)",
+        f"  real-time factor, 1 kHz log   {t_sim / wall_log:6.2f}x  ({wall_log:.2f} s)",
+        # CPU time is steadier than wall time on a shared machine
+        f"  CPU s per simulated s, no log {cpu_plain / t_sim:7.3f}",
+        f"  CPU s per simulated s, log    {cpu_log / t_sim:7.3f}",
+        # from CPU time: the wall-time ratio went below 1 when the machine was busier
+        # during the run without the log
+        f"  logging cost ratio (CPU time) {cpu_log / cpu_plain:6.2f}",
+        f"  goal 50x: reached {100 * (t_sim / wall_log) / 50:.0f} % of it (with log)",
+    ]
 
 
 if __name__ == "__main__":
