@@ -14,7 +14,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from twin.analysis.linear import CoupledRates, Mode, linearise, modes_of
+from twin.analysis.linear import CoupledRates, linearise, modes_of
 from twin.cli import main
 from twin.cosim import TwinModel, simulate
 from twin.hydraulics.cylinder import chamber_volumes, stroke_position
@@ -369,5 +369,7 @@ def test_twin_modes_refuses_a_held_output_and_holding_everything(capsys, monkeyp
 ])
 def test_a_mode_shows_its_kind_frequency_and_damping(eigenvalue, shown):
     """repr was Mode(eigenvalue=(-37.69...+50.26...j)): the eigenvalue alone."""
+    from twin.analysis.linear import Mode  # noqa: PLC0415
+
     mode = Mode(eigenvalue, (("boom.p_head", 1.0),))
     assert repr(mode) == shown and str(mode) == shown
