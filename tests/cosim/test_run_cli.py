@@ -467,6 +467,14 @@ def test_a_run_removes_the_temporary_log_of_a_killed_run(tmp_path):
     assert not killed.exists() and live.exists() and _status(out) == "complete"
 
 
+def test_the_summary_title_names_the_overrides(tmp_path, capsys):
+    """The scenario's name says 1000 r/min (Table 7.10); a run at 1500 says it was changed."""
+    assert main(["run", str(TABLE), "--no-log", "--duration-s", "0.02", "--quiet",
+                 "--set", "engine.speed_rpm=1500"]) == 0
+    title = capsys.readouterr().out.splitlines()[0]
+    assert title.endswith("(with --set engine.speed_rpm=1500): complete at t = 0.02 s")
+
+
 def test_set_overrides_a_scenario_field_and_the_log_records_it(tmp_path):
     """twin run --set KEY=VALUE: the value reaches the run (the ideal engine turns the pump at
     1500 r/min instead of Table 7.10's 1000) and the log keeps the overrides beside the

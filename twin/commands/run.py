@@ -106,10 +106,16 @@ def execute(args: argparse.Namespace) -> int:
     if args.json:
         print(jsonout.dumps(figures))
     else:
-        _print_summary(sc.meta.name or path.name, figures, log)
+        _print_summary(_title(sc.meta.name or path.name, args.set), figures, log)
     if summary.status == "interrupted":  # as a Ctrl-C outside the step loop says it
         print("twin run: interrupted", file=sys.stderr)
     return 0 if summary.status == "complete" else 130
+
+
+def _title(name: str, sets: list[str]) -> str:
+    """The scenario's name, and the overrides that make the run another one (a name such
+    as "..., 1500 r/min" would otherwise stand over a run at 2000 r/min)."""
+    return f"{name} (with --set {', '.join(sets)})" if sets else name
 
 
 def _figures(summary: RunSummary, log: Path | str | None) -> dict:
