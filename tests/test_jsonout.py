@@ -30,3 +30,19 @@ def test_numpy_values_become_plain_python_values():
     assert got == {"a": 2.5, "b": 3, "c": True, "d": [0.5, None], "e": [0, 1]}
     assert [type(got[k]) for k in "abc"] == [float, int, bool]
     assert type(got["d"][0]) is float and [type(v) for v in got["e"]] == [int, int]
+
+
+def test_edge_dict_of_log_channels_drops_their_si_suffix():
+    """A log's channels carry their SI suffix (p_s_pa): at the edge they are p_s_bar, as a
+    bench series' p_s is (was p_s_pa_bar)."""
+    import numpy as np
+
+    from twin.results import TimeSeries
+
+    log_style, bench_style = TimeSeries(np.array([0.0, 1.0])), TimeSeries(np.array([0.0, 1.0]))
+    log_style.add("p_s_pa", [1e5, 2e5], "Pa")
+    log_style.add("x_spool_m", [1e-3, 2e-3], "m")
+    bench_style.add("p_s", [1e5, 2e5], "Pa")
+    assert log_style.edge_dict() == {"time_s": [0.0, 1.0], "p_s_bar": [1.0, 2.0],
+                                     "x_spool_mm": [1.0, 2.0]}
+    assert bench_style.edge_dict()["p_s_bar"] == [1.0, 2.0]

@@ -40,6 +40,13 @@ def machine_moving(cylinder_speeds_m_s: Iterable[Any], swing_rate_rad_s: Any = N
     return moving
 
 
+def base_name(field_name: str, si_unit: str) -> str:
+    """Field name without its SI suffix: ``("p_s_pa", "Pa") -> "p_s"``."""
+    suffix = units.unit_suffix(si_unit)
+    return field_name[: -len(suffix) - 1] if suffix and field_name.endswith("_" + suffix) \
+        else field_name
+
+
 def edge_name(name: str, si_unit: str) -> tuple[str, str]:
     """Name and unit at the edge, e.g. ``("p_pump", "Pa") -> ("p_pump_bar", "bar")``."""
     unit = EDGE_UNIT.get(si_unit, si_unit)
@@ -56,7 +63,9 @@ class Channel:
 
 @dataclass
 class TimeSeries:
-    """Time series sharing one time base (s)."""
+    """Time series sharing one time base (s): ``ts["p_s_pa"]`` is the values (numpy, in the
+    unit the name ends with), ``ts.unit("p_s_pa")`` that unit ("Pa"), ``ts.channels[name]``
+    values, unit and description together; ``edge_dict()`` the edge units (bar, l/min)."""
 
     time: np.ndarray
     channels: dict[str, Channel] = field(default_factory=dict)
@@ -78,13 +87,15 @@ class TimeSeries:
         return iter(self.channels)
 
     def unit(self, name: str) -> str:
+        """The SI unit of channel ``name`` (e.g. "Pa", "m3/s", "rad")."""
         return self.channels[name].unit
 
     def edge_dict(self) -> dict[str, list[float]]:
         """All channels in edge units, keys with unit suffix, plus ``time_s``."""
         out: dict[str, list[float]] = {"time_s": self.time.tolist()}
         for name, ch in self.channels.items():
-            key, unit = edge_name(name, ch.unit)
+            # a log's channels carry their SI suffix (p_s_pa): p_s_bar, not p_s_pa_bar
+            key, unit = edge_name(base_name(name, ch.unit), ch.unit)
             vals = ch.values if unit == ch.unit else _to_edge(ch.values, ch.unit, unit)
             out[key] = np.asarray(vals).tolist()
         return out

@@ -120,3 +120,22 @@ LPM = 1e-3 / 60.0  # m^3/s per l/min
 MM = 1e-3  # m per mm
 DEG = math.pi / 180.0  # rad per degree
 RPM = 2 * math.pi / 60.0  # rad/s per r/min
+
+
+#: SI unit -> suffix a field name ends with. Units not listed get a derived suffix
+#: (lower case, "/" -> "_", "*" and "^" dropped), dimensionless ("1") gets none.
+SI_SUFFIX = {
+    "Pa": "pa", "m": "m", "m2": "m2", "m3": "m3", "m/s": "m_s", "m/s2": "m_s2",
+    "m3/s": "m3s", "m3/rad": "m3_rad", "rad": "rad", "rad/s": "rad_s", "N": "n",
+    "N*m": "nm", "J": "j", "W": "w", "s": "s", "kg": "kg", "Hz": "hz", "K": "k",
+    "kg/m3": "kg_m3", "N/m": "n_m",
+}
+
+
+def unit_suffix(si_unit: str) -> str:
+    """Suffix a field in ``si_unit`` ends with (``"Pa" -> "pa"``, ``"1" -> ""``)."""
+    if si_unit == "1":
+        return ""
+    if si_unit in SI_SUFFIX:
+        return SI_SUFFIX[si_unit]
+    return si_unit.lower().replace("/", "_").replace("*", "").replace("^", "")

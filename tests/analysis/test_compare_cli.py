@@ -287,7 +287,7 @@ def test_truncated_run_log_with_recover(tmp_path, capsys):
     data = run.read_bytes()
     cut.write_bytes(data[: int(len(data) * 0.7)])
     assert main(["compare", str(measured), str(cut), "--offset", "0"]) == 2
-    assert "--recover (twin view, twin compare)" in capsys.readouterr().err
+    assert "--recover (twin view, twin compare, twin report)" in capsys.readouterr().err
     assert main(["compare", str(measured), str(cut), "--offset", "0", "--json",
                  "--recover"]) == 0
     data = json.loads(capsys.readouterr().out)

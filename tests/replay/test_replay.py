@@ -64,6 +64,7 @@ def test_hydraulic_replay_writes_a_readable_run_log_with_the_field_log(sample_ru
     # on the field log's clock, from its first to its last sample, 1 kHz
     assert t[0] == pytest.approx(field.time[0], abs=1e-9)
     assert t[-1] == pytest.approx(field.time[-1], abs=1.1e-3)
+    assert log.t_start_s == pytest.approx(t[0], abs=1e-9)  # a replay starts on the log's clock
     assert np.median(np.diff(t)) == pytest.approx(1e-3, rel=1e-6)
     assert unit == "rad" and np.all(np.isfinite(swash))
     assert log.metadata["replay.mode"] == "hydraulics"
@@ -84,6 +85,17 @@ def test_compare_gives_finite_figures_on_the_replay(sample_run, capsys):
     assert data["channels"]["pilot_bucket_a"]["nrmse_pct"] < 0.1
     assert data["channels"]["engine_speed"]["nrmse_pct"] < 0.5
     assert abs(data["offset_ms"]) < 5.0  # same clock: no offset to find
+
+
+def test_the_viewers_run_text_gives_the_replays_span_not_its_end_time(sample_run):
+    from twin.viz.convert import _run_text
+    from twin.viz.recording import RecordingContents
+
+    log = RunLog.open(sample_run)
+    text = _run_text(log, 0.0, 0.0, RecordingContents())
+    span = log.t_end_s - log.t_start_s
+    assert f"; {span:.3f} s of simulation ({log.t_start_s:.3f}-{log.t_end_s:.3f} s)" in text
+    assert log.t_start_s > 10.0  # the sample log's clock starts at 37.4 s
 
 
 def test_view_with_field_overlay_works_on_the_replay(sample_run, tmp_path, capsys):

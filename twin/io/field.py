@@ -1121,7 +1121,8 @@ FIELD_META = "field."
 
 def _field_groups(log: FieldLog) -> dict[str, list[tuple[str, Any]]]:
     """``/field/<group>`` -> [(channel, schemas.Field)] (SI, unit-suffixed field names)."""
-    from twin.io.schemas import Field, unit_suffix
+    from twin.io.schemas import Field
+    from twin.units import unit_suffix
 
     groups: dict[str, list[tuple[str, Any]]] = {}
     for name in log.names:

@@ -119,6 +119,7 @@ class _Contents:
     metadata: list[Metadata] = field(default_factory=list)
     counts: dict[int, int] = field(default_factory=lambda: defaultdict(int))
     chunk_indexes: list[ChunkIndex] = field(default_factory=list)
+    t_start_ns: int | None = None
     t_end_ns: int = 0
 
 
@@ -142,6 +143,8 @@ class RunLog:
         self.run_end: dict[str, str] | None = records.get(RUN_END_NAME)
         self.metadata_records = records
         self.t_end_s = contents.t_end_ns / 1e9
+        #: time of the first message (s): 0 for a run, the log's start for a replay
+        self.t_start_s = (contents.t_start_ns or 0) / 1e9
         self._series: dict[str, TimeSeries] = {}
         self._tracks: dict[str, FrameTrack] | None = None
 
@@ -159,7 +162,7 @@ class RunLog:
                 raise TwinInputError(
                     "truncated MCAP log, no footer (its writer was killed or crashed)",
                     file=path, expected="a finished log, or --recover (twin view, twin "
-                                        "compare) / "
+                                        "compare, twin report) / "
                                         "recover=True (RunLog.open) to read it up to its "
                                         "last complete chunk")
             contents = _scan(path, wanted=set(), sink=None)
@@ -530,6 +533,7 @@ def _summary_contents(reader: Any, summary: Any) -> _Contents:
                                               key=lambda c: c.chunk_start_offset))
     if summary.statistics is not None:
         contents.counts.update(summary.statistics.channel_message_counts)
+        contents.t_start_ns = summary.statistics.message_start_time
         contents.t_end_ns = summary.statistics.message_end_time
     contents.attachments = list(reader.iter_attachments())
     contents.metadata = list(reader.iter_metadata())
@@ -575,6 +579,8 @@ def _scan(path: Path, *, wanted: set[str], sink: Any) -> _Contents:
             if isinstance(record, Message):
                 contents.counts[record.channel_id] += 1
                 contents.t_end_ns = max(contents.t_end_ns, record.log_time)
+                if contents.t_start_ns is None or record.log_time < contents.t_start_ns:
+                    contents.t_start_ns = record.log_time
                 topic = topic_of.get(record.channel_id)
                 if sink is not None and topic in wanted:
                     sink((topic, record.log_time, record.data))

@@ -11,7 +11,7 @@ Conventions (checked when a :class:`TopicSpec` is built):
 * every value is in SI (Pa, m, m/s, m3/s, rad, rad/s, N, N*m, J, W, s, kg);
 * the field name ends with the unit: ``p_s_pa``, ``q_out_m3s``, ``speed_m_s``,
   ``shaft_speed_rad_s``, ``force_n``, ``torque_nm``, ``e_loss_j``; dimensionless fields
-  (unit ``"1"``) carry no suffix (see :data:`SI_SUFFIX`);
+  (unit ``"1"``) carry no suffix (see :data:`twin.units.SI_SUFFIX`);
 * scalar fields are ``optional double`` in a ``proto2`` file, so the serializer writes every
   field that was set, zeros included: all messages of a topic have one byte layout, which
   the reader decodes with numpy (:mod:`twin.io.reader`);
@@ -37,28 +37,11 @@ from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from google.protobuf.descriptor import Descriptor, FileDescriptor
 
 from twin import units
-
-#: SI unit -> suffix a field name ends with. Units not listed get a derived suffix
-#: (lower case, "/" -> "_", "*" and "^" dropped), dimensionless ("1") gets none.
-SI_SUFFIX = {
-    "Pa": "pa", "m": "m", "m2": "m2", "m3": "m3", "m/s": "m_s", "m/s2": "m_s2",
-    "m3/s": "m3s", "m3/rad": "m3_rad", "rad": "rad", "rad/s": "rad_s", "N": "n",
-    "N*m": "nm", "J": "j", "W": "w", "s": "s", "kg": "kg", "Hz": "hz", "K": "k",
-    "kg/m3": "kg_m3", "N/m": "n_m",
-}
+from twin.units import unit_suffix
 
 _FIELD_NAME = re.compile(r"^[a-z][a-z0-9_]*$")
 _SCHEMA_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)+$")
 _FDP = descriptor_pb2.FieldDescriptorProto
-
-
-def unit_suffix(si_unit: str) -> str:
-    """Suffix a field in ``si_unit`` ends with (``"Pa" -> "pa"``, ``"1" -> ""``)."""
-    if si_unit == "1":
-        return ""
-    if si_unit in SI_SUFFIX:
-        return SI_SUFFIX[si_unit]
-    return si_unit.lower().replace("/", "_").replace("*", "").replace("^", "")
 
 
 def is_si(unit: str) -> bool:

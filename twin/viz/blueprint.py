@@ -27,9 +27,8 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from twin.io.reader import TopicInfo
-from twin.io.schemas import unit_suffix
 from twin.io.topics import ANCHOR_A, ANCHOR_B, TERRAIN
-from twin.results import edge_name
+from twin.results import base_name, edge_name
 
 TIMELINE = "sim_time"
 WORLD = "world"
@@ -132,13 +131,6 @@ class SeriesPlan:
         """Every view that shows the channel ``entity``."""
         return [v for tab in self.tabs for v in tab.views
                 if any(c.entity == entity for c in v.channels)]
-
-
-def base_name(field_name: str, si_unit: str) -> str:
-    """Field name without its SI suffix: ``("p_s_pa", "Pa") -> "p_s"``."""
-    suffix = unit_suffix(si_unit)
-    return field_name[: -len(suffix) - 1] if suffix and field_name.endswith("_" + suffix) \
-        else field_name
 
 
 def plot_name(topic: str, base: str, si_unit: str) -> tuple[str, str]:
