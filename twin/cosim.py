@@ -1104,8 +1104,8 @@ class _Stats:
             "realtime_factor": s.t / wall if wall > 0 else float("inf"),
         }
         figures |= {f"p_peak_{k.replace('.', '_')}_bar": v / 1e5 for k, v in self.peaks.items()}
-        dumped = s.contact.fill.dumped if s.contact is not None else 0.0
-        dumped_kg = dumped * s.contact.fill.soil.density if s.contact is not None else 0.0
+        fill = s.contact.fill if s.contact is not None else None
+        dumped, dumped_kg = (fill.dumped, fill.dumped_mass) if fill else (0.0, 0.0)
         figures |= {"bucket_dumped_m3": dumped, "bucket_dumped_kg": dumped_kg}
         figures |= fuel_figures(model.fuel, e.fuel, e.shaft, s.t, cycle, dumped, dumped_kg)
         return RunSummary(figures, groups, status)

@@ -80,6 +80,11 @@ class BucketFill:
         return self.volume * self.soil.density
 
     @property
+    def dumped_mass(self) -> float:
+        """Mass (kg) of what was poured out above ground: the material the bucket moved."""
+        return self.dumped * self.soil.density
+
+    @property
     def weight(self) -> float:
         """Weight of the contents (N), acting downward at the centroid."""
         return self.mass * GRAVITY
