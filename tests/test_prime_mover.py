@@ -108,9 +108,8 @@ def test_an_engine_file_without_its_fuel_table_says_so(tmp_path):
     with pytest.raises(TwinInputError) as err:
         load_prime_mover(path)
     assert str(err.value) == (
-        f"{path}: [fuel]: missing table (expected the Willans-line fuel parameters "
-        "(indicated_efficiency, loss_torque, lower_heating_value, density) as in the bundled "
-        "engine.toml)")
+        f"{path}: [fuel]: missing table (expected its parameters indicated_efficiency, "
+        "loss_torque, lower_heating_value, density)")
 
 
 def test_a_fuel_table_with_a_key_missing_names_the_key(tmp_path):

@@ -121,7 +121,7 @@ def run(scenario: str | Path | None = None, *, duration_s: float | None = None,
         except BaseException as exc:
             recorder.close("failed")
             if isinstance(exc, SimulationDiverged):  # named by its scenario, as twin run does
-                raise SimulationDiverged(f"{path}: {exc}", summary=exc.summary) from None
+                raise exc.in_scenario(path) from None
             raise
         recorder.close(summary.status)
     return RunResult(json_values(summary.to_json()), RunLog.open(log_path), model, state, tmp)

@@ -81,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     module = importlib.import_module(_module_name(args.command))
     try:
-        return int(module.execute(args) or 0)
+        rc = int(module.execute(args) or 0)
     except TwinInputError as exc:
         print(f"twin {args.command}: {exc.one_line()}", file=sys.stderr)
         return 2
@@ -93,6 +93,9 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
+    if rc == 130:  # a command that caught the stop itself (to keep its results) says it too
+        print(f"twin {args.command}: interrupted", file=sys.stderr)
+    return rc
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -51,3 +51,11 @@ class SimulationDiverged(RuntimeError):
         super().__init__(message)
         self.summary = summary
         self.log = log
+
+    def in_scenario(self, scenario: str | Path, log: str | Path | None = None
+                    ) -> SimulationDiverged:
+        """The same divergence named by its scenario file (and where its log was kept), as
+        every command and the API report it; the figures so far go with it."""
+        kept = f"; the log so far is in {log}" if log is not None else ""
+        return SimulationDiverged(f"{scenario}: {self}{kept}", summary=self.summary,
+                                  log=log if log is not None else self.log)

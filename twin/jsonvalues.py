@@ -17,13 +17,12 @@ from typing import Any
 def json_values(obj: Any) -> Any:
     """``obj`` with plain Python values at any depth of dicts/lists/tuples: numpy scalars and
     arrays as Python numbers and lists, tuples as lists, a non-finite float as None."""
-    # numpy first: np.float64 is a float, and would stay an np.float64 below
-    if hasattr(obj, "tolist") and hasattr(obj, "dtype"):
-        return json_values(obj.tolist())
-    if isinstance(obj, float):
+    if isinstance(obj, float):  # np.float64 too: float() makes it a Python float
         return float(obj) if math.isfinite(obj) else None
     if isinstance(obj, dict):
         return {k: json_values(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):
         return [json_values(v) for v in obj]
+    if hasattr(obj, "tolist") and hasattr(obj, "dtype"):  # other numpy scalars and arrays
+        return json_values(obj.tolist())
     return obj

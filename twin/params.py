@@ -277,11 +277,10 @@ def _refuse_other_keys(node: Mapping[str, Any], allowed: tuple[str, ...], name: 
 
 
 def parse_params(doc: Mapping[str, Any], schema: Mapping[str, Spec], *, file: str,
-                 name: str = "", text: str = "",
-                 tables: Mapping[str, str] | None = None) -> ParamSet:
-    """Check a parsed TOML document against ``schema``; values to SI. ``tables``: TOML
-    tables of the schema (``fuel`` for ``fuel.*``) -> what they hold, so that a file without
-    one is told the table is missing, not only its first key."""
+                 name: str = "", text: str = "") -> ParamSet:
+    """Check a parsed TOML document against ``schema``; values to SI. A file without any
+    key of a table (``[fuel]`` for ``fuel.*``) is told the table is missing, with its keys,
+    not only that its first key is."""
     meta = dict(doc.get("meta", {})) if isinstance(doc.get("meta", {}), Mapping) else {}
     flat = _flatten({k: v for k, v in doc.items() if k != "meta"}, file=file)
     unknown = sorted(set(flat) - set(schema))
@@ -289,12 +288,12 @@ def parse_params(doc: Mapping[str, Any], schema: Mapping[str, Spec], *, file: st
         close = ", ".join(sorted(schema)[:6])
         raise TwinInputError(f"unknown key {unknown[0]!r}", file=file, field=unknown[0],
                              expected=f"one of the known keys ({close}, ...)")
-    _check_tables(flat, tables or {}, file)
     values: dict[str, Any] = {}
     sources: dict[str, str] = {}
     for key, spec in schema.items():
         if key not in flat:
             if spec.required:
+                _check_table_present(key, flat, schema, file)
                 raise TwinInputError("missing parameter", file=file, field=key,
                                      expected=f"{spec.kind} of {spec.dim}")
             continue
@@ -302,13 +301,15 @@ def parse_params(doc: Mapping[str, Any], schema: Mapping[str, Spec], *, file: st
     return ParamSet(name or meta.get("title", Path(file).stem), values, sources, file, text, meta)
 
 
-def _check_tables(flat: Mapping[str, Any], tables: Mapping[str, str], file: str) -> None:
-    """A table none of whose parameters is in the file: named as missing, with what it holds
-    (``expected``), in the shape of a missing parameter."""
-    for table, holds in tables.items():
-        if not any(key.startswith(f"{table}.") for key in flat):
-            raise TwinInputError("missing table", file=file, field=f"[{table}]",
-                                 expected=holds)
+def _check_table_present(key: str, flat: Mapping[str, Any], schema: Mapping[str, Spec],
+                         file: str) -> None:
+    """The missing ``key``'s table, if the file has none of its keys: named as missing with
+    the keys it holds (an engine file written before ``[fuel]`` was added)."""
+    table = key.rpartition(".")[0]
+    if table and not any(k.startswith(f"{table}.") for k in flat):
+        keys = ", ".join(k[len(table) + 1:] for k in schema if k.startswith(f"{table}."))
+        raise TwinInputError("missing table", file=file, field=f"[{table}]",
+                             expected=f"its parameters {keys}")
 
 
 def read_input_text(path: str | Path, *, expected: str = "a file") -> str:
@@ -338,12 +339,10 @@ def read_toml(path: str | Path) -> tuple[str, dict[str, Any]]:
         raise TwinInputError(f"not valid TOML ({exc})", file=path) from None
 
 
-def load_params(path: str | Path, schema: Mapping[str, Spec], name: str = "", *,
-                tables: Mapping[str, str] | None = None) -> ParamSet:
-    """Read and check a parameter file (see module docstring; ``tables`` as
-    :func:`parse_params`)."""
+def load_params(path: str | Path, schema: Mapping[str, Spec], name: str = "") -> ParamSet:
+    """Read and check a parameter file (see module docstring)."""
     text, doc = read_toml(path)
-    return parse_params(doc, schema, file=str(path), name=name, text=text, tables=tables)
+    return parse_params(doc, schema, file=str(path), name=name, text=text)
 
 
 #: how an override is written (see :func:`parse_overrides`)

@@ -65,11 +65,6 @@ SCHEMA = {
                          why="ten times a liquid fuel's 700-900 kg/m3"),
 }
 
-#: the engine file's tables, for the message of a file without one
-TABLES = {"fuel": "the Willans-line fuel parameters (indicated_efficiency, loss_torque, "
-                  "lower_heating_value, density) as in the bundled engine.toml"}
-
-
 @dataclass(frozen=True)
 class FuelParams:
     """The engine's Willans line and its fuel (module docstring), SI."""
@@ -110,7 +105,7 @@ class PrimeMoverParams:
 
 
 def load_prime_mover(path: str | Path | None = None) -> PrimeMoverParams:
-    ps = load_params(path or data_path("engine.toml"), SCHEMA, tables=TABLES)
+    ps = load_params(path or data_path("engine.toml"), SCHEMA)
     if not ps["anti_stall_floor"] < ps["anti_stall_start"]:
         from twin.errors import TwinInputError  # noqa: PLC0415
         raise TwinInputError("anti_stall_floor must be below anti_stall_start", file=ps.file,

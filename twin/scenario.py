@@ -494,9 +494,6 @@ def checked_duration(value: Any, macro_step_ms: float, *, field: str,
 
 def scenario_document(path: str | Path) -> dict[str, Any]:
     """The TOML document of a scenario file, not yet validated (a sweep changes it first)."""
-    path = Path(path)
-    if path.exists() and not path.is_file():
-        raise TwinInputError("not a file", file=path)
     _, doc = read_toml(path)
     return doc
 

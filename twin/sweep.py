@@ -113,9 +113,9 @@ def field_path(key: str, where: str) -> list[tuple[str, int | None]]:
     parts = []
     for segment in key.split("."):
         m = _SEGMENT.match(segment)
-        if m is None and _ZERO_INDEX.match(segment):
-            _refuse_index_zero(key, segment, where)
         if m is None:
+            if (zero := _ZERO_INDEX.match(segment)) is not None:
+                _refuse_index_zero(key, segment, zero[1], where)
             raise TwinInputError(f"bad field path {key!r}", field=where,
                                  expected="a dotted scenario field such as circuit.ls_bleed_mm "
                                           "or operator.via[2].t_s")
@@ -129,8 +129,7 @@ _ZERO_INDEX = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)\[0+\]$")
 _LIST_NAMES = {"via": "via points", "valve": "valve tables"}
 
 
-def _refuse_index_zero(key: str, segment: str, where: str) -> None:
-    name = _ZERO_INDEX.match(segment)[1]
+def _refuse_index_zero(key: str, segment: str, name: str, where: str) -> None:
     first = key.replace(segment, f"{name}[1]", 1)
     what = _LIST_NAMES.get(name, f"{name} entries")
     raise TwinInputError(f"bad field path {key!r}: {what} are numbered from 1", field=where,
@@ -457,7 +456,9 @@ def run_case(case: Case, scenario_file: str,
         recorder = _recorder(case, model)
         _, summary = simulate(model, on_sample=recorder, duration=case.duration_s)
         row |= {k: _plain(v) for k, v in summary.to_json().items()}
-    except SimulationDiverged as exc:
+    except SimulationDiverged as exc:  # the figures so far: where and how it went wrong
+        if exc.summary is not None:
+            row |= {k: _plain(v) for k, v in exc.summary.to_json().items()}
         row["status"] = f"{DIVERGED}: {exc}"
     except Exception as exc:  # noqa: BLE001 - a case's failure is its row, not the sweep's
         row["status"] = f"{ERROR}: {_problem(exc)}"

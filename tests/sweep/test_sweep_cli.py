@@ -110,7 +110,9 @@ def test_a_diverged_case_is_recorded_and_the_sweep_goes_on(tmp_path, capsys):
                   "--workers", "1", "--logs", str(logs)) == 0
     rows = _rows(out)
     assert rows[0]["status"].startswith("diverged: hydraulic state not finite or above 50 bar")
-    assert rows[0]["t_end_s"] == "" and rows[1]["status"] == "complete"
+    # the figures so far (it diverged at its first step); they were empty before
+    assert float(rows[0]["t_end_s"]) == 0.0 and rows[0]["p_peak_bar"] != ""
+    assert rows[1]["status"] == "complete"
     assert "1 complete, 1 diverged" in capsys.readouterr().out
     from twin.io.reader import RunLog
     for row in rows:

@@ -96,7 +96,7 @@ def _fall_options(args: argparse.Namespace) -> None:
     # a value option is given when it is not None: 0.0 == False made ``--duration 0`` read
     # as absent; the flag is given when it is True
     given = [f"--{name}" for name in FALL_DEFAULTS if getattr(args, name) is not None]
-    if args.force is True:
+    if args.force:
         given.append("--force")
     if given and args.demo_fall is None:
         raise TwinInputError("is an option of the demo fall", field=given[0],

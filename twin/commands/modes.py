@@ -72,7 +72,7 @@ def execute(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         return 130
     except SimulationDiverged as exc:  # named by its scenario, as twin run names it
-        raise SimulationDiverged(f"{path}: {exc}") from None
+        raise exc.in_scenario(path) from None
     if summary.status != "complete":
         return 130
     lin = linearise(model, state).holding(args.hold)

@@ -107,8 +107,6 @@ def execute(args: argparse.Namespace) -> int:
         print(jsonout.dumps(figures))
     else:
         _print_summary(_title(sc.meta.name or path.name, args.set), figures, log)
-    if summary.status == "interrupted":  # as a Ctrl-C outside the step loop says it
-        print("twin run: interrupted", file=sys.stderr)
     return 0 if summary.status == "complete" else 130
 
 
@@ -152,12 +150,12 @@ def _checked_output(out: Path, scenario: Path) -> _LogTargets:
     the log of a run that does not complete). An existing log may be replaced by a run that
     completes (:func:`_put_log`)."""
     check_output(out, field="-o", force=True, suffix=".mcap", inputs={"scenario": scenario})
-    unfinished = [_unfinished_log_path(out, status) for status in ("failed", "interrupted")]
-    for kept, status in zip(unfinished, ("failed", "interrupted"), strict=True):
+    unfinished = {s: _unfinished_log_path(out, s) for s in ("failed", "interrupted")}
+    for status, kept in unfinished.items():
         if kept.is_dir():
             raise TwinInputError(f"is a directory where the log of a {status} run goes",
                                  file=kept, field="-o", expected="no such directory")
-    existed = frozenset(p for p in (out, *unfinished) if os.path.lexists(p))
+    existed = frozenset(p for p in (out, *unfinished.values()) if os.path.lexists(p))
     return _LogTargets(out, existed)
 
 
@@ -211,9 +209,7 @@ def _run(model: TwinModel, duration: float, out: _LogTargets | None, scenario: s
     except BaseException as exc:
         log = _put_log(recorder, out, _status_of(exc))
         if isinstance(exc, SimulationDiverged):
-            kept = f"; the log so far is in {log}" if log is not None else ""
-            raise SimulationDiverged(f"{scenario}: {exc}{kept}", summary=exc.summary,
-                                     log=log) from None
+            raise exc.in_scenario(scenario, log) from None
         raise
     return summary, _put_log(recorder, out, summary.status)
 
@@ -230,8 +226,9 @@ def _status_of(exc: BaseException) -> str:
 def _put_log(recorder: RunRecorder | None, out: _LogTargets | None, status: str
              ) -> Path | None:
     """Close the log with ``status`` and rename it: onto ``out`` only if the run completed,
-    else to :func:`_unfinished_log_path` (an earlier unfinished log there is replaced). If
-    that rename fails, the log stays at ``RUN.mcap.<pid>.part``. Returns where it is."""
+    else to :func:`_unfinished_log_path`; a file there that was not there when the run
+    started is kept and the log goes beside it (:func:`_close_and_rename`). Returns where
+    the log is."""
     if recorder is None or out is None:
         return None
     with ignored_while_closing():
