@@ -124,8 +124,7 @@ TYPE_CASES = [  # (source, edit, the line): pydantic's "Input should be a valid 
      "circuit.pump_displacement_cm3_r: '84 cc' is not a number (expected a number in cm3/r; "
      "the unit is in the key's name)"),
     (TABLE, _set("run", "duration_s", math.inf),
-     "run.duration_s: inf is not a finite number (expected a finite number in s; the unit is "
-     "in the key's name)"),
+     "run.duration_s: inf is not a finite number (expected a finite number)"),  # no unit hint
     (TABLE, _set("soil", "type", 5), "soil.type: 5 is not a string (expected a string, quoted "
                                      "in TOML)"),
 ]

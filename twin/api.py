@@ -66,10 +66,10 @@ class RunResult:
         """``twin report`` of this run into ``out_dir`` (earlier report files there replaced
         only with ``force``): a :class:`twin.analysis.run_report.RunReport` (its files and
         the figures computed from the log)."""
-        from twin.analysis.run_report import remedy_of_a_report, write_run_report  # noqa: PLC0415
+        from twin.analysis.run_report import write_run_report  # noqa: PLC0415
 
         return write_run_report(self.log, out_dir, force=force, field="out_dir",
-                                remedy=remedy_of_a_report("force=True"))
+                                switch="force=True")
 
     def channels(self, topic: str) -> Any:
         """Every field of a topic as a :class:`twin.results.TimeSeries` (SI units)."""

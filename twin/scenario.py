@@ -302,7 +302,7 @@ def _loc(err: dict[str, Any]) -> str:
 
 
 #: a scenario key's unit suffix -> the unit it names, the longer suffix first (``_1_s`` before
-#: ``_s``); every number of a scenario has one (tests/test_scenario.py checks it)
+#: ``_s``); every number of a scenario has one (tests/test_scenario_validation.py checks it)
 KEY_UNITS = {"_cm3_r": "cm3/r", "_1_s": "1/s", "_rpm": "r/min", "_kpa": "kPa", "_bar": "bar",
              "_pct": "%", "_deg": "deg", "_mm": "mm", "_ms": "ms", "_hz": "Hz", "_m": "m",
              "_s": "s"}
@@ -340,7 +340,7 @@ def _type_problem(err: dict[str, Any]) -> tuple[str, str] | None:
         return problem, wanted + quoted
     key = next((p for p in reversed(err.get("loc", ())) if isinstance(p, str)), "")
     unit = key_unit(key)
-    if unit is None:
+    if unit is None or wanted != "a number":  # inf is a number, only not a finite one
         return problem, wanted
     return problem, f"{wanted} in {unit}; the unit is in the key's name"
 
@@ -470,8 +470,8 @@ def parse_scenario(doc: dict[str, Any], file: str = "<scenario>") -> Scenario:
         expected = _expected(err)
         if err.get("type") == "extra_forbidden":
             msg = "unknown key"
-        elif _type_problem(err) is not None:
-            msg, expected = _type_problem(err)
+        elif (typed := _type_problem(err)) is not None:
+            msg, expected = typed
         raise TwinInputError(msg, file=file, field=_loc(err) or None,
                              expected=expected or None) from None
     parameter_overrides(sc, file)

@@ -165,7 +165,7 @@ def test_missing_file_and_bad_mapping(tmp_path, capsys):
     bad_map.write_text("[columns\n")
     assert main(["import", str(src), "--mapping", str(bad_map)]) == 2
     lines = capsys.readouterr().err.strip().splitlines()
-    assert len(lines) == 1 and "not a TOML file" in lines[0]
+    assert len(lines) == 1 and "not valid TOML" in lines[0]
 
 
 def test_an_output_written_by_another_process_meanwhile_is_kept(tmp_path, capsys, monkeypatch):

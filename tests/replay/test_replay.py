@@ -94,6 +94,7 @@ def test_the_viewers_run_text_gives_the_replays_span_not_its_end_time(sample_run
     log = RunLog.open(sample_run)
     text = _run_text(log, 0.0, 0.0, RecordingContents())
     span = log.t_end_s - log.t_start_s
+    assert log.duration_s == span
     assert f"; {span:.3f} s of simulation ({log.t_start_s:.3f}-{log.t_end_s:.3f} s)" in text
     assert log.t_start_s > 10.0  # the sample log's clock starts at 37.4 s
 

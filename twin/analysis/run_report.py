@@ -43,14 +43,16 @@ from twin.units import BAR, MM
 #: Pa: half-width of the band around the pump margin counted as "at the margin" (the
 #: tolerance of the Table 7.10 check, tests/cosim/test_table_7_10.py: 17 ± 3 bar)
 MARGIN_BAND_PA = 3.0 * BAR
-def remedy_of_a_report(switch: str) -> str:
+
+
+def _remedy(switch: str) -> str:
     """What an output folder holding a report already is told to do; ``switch`` is what
     replaces its files (``--force``; in the Python API ``force=True``)."""
     return f"an empty or new directory, or {switch} to replace its files"
 
 
 #: what ``-o DIR`` holding a report already is told to do
-REMEDY = remedy_of_a_report("--force")
+REMEDY = _remedy("--force")
 #: the topics a report draws, as the page names them when missing
 EXPECTED_TOPICS = (tp.PUMP, f"{tp.CYLINDER_PREFIX}*", f"{tp.VALVE_PREFIX}*", tp.OPERATOR,
                    tp.ENERGY, tp.SOIL)
@@ -73,7 +75,8 @@ class PumpMarks:
     def to_json(self) -> dict[str, Any]:
         return {"margin_bar": self.margin_pa / BAR, "margin_band_bar": MARGIN_BAND_PA / BAR,
                 "fc_open_mm": self.fc_open_m / MM, "pc_open_mm": self.pc_open_m / MM,
-                "moving_speed_mm_s": MOVING_SPEED_M_S / MM, "pump_parameters": self.source}
+                "moving_speed_mm_s": MOVING_SPEED_M_S / MM,
+                "moving_swing_rad_s": MOVING_SWING_RAD_S, "pump_parameters": self.source}
 
 
 @dataclass
@@ -150,16 +153,14 @@ def _swing_rate(joints: TimeSeries, log: RunLog) -> TimeSeries | None:
 def _swing_joint(log: RunLog) -> str:
     """The swing joint's name: ``frames.swing_joint`` of the attached machine file, else
     the bundled machine's "swing"."""
-    for name, attachment in log.attachments.items():
-        if not name.endswith(".toml"):
-            continue
-        try:
-            text = tomllib.loads(attachment.data.decode())["frames"]["swing_joint"]["text"]
-        except (UnicodeDecodeError, tomllib.TOMLDecodeError, KeyError, TypeError):
-            continue  # another file (scenario, pump, valve ...)
-        if isinstance(text, str):
-            return text
-    return "swing"
+    machine = log.machine_attachment
+    if machine is None:
+        return "swing"
+    try:
+        text = tomllib.loads(machine.data.decode())["frames"]["swing_joint"]["text"]
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError, KeyError, TypeError):
+        return "swing"
+    return text if isinstance(text, str) else "swing"
 
 
 def _drawn(topic: str) -> bool:
@@ -363,10 +364,10 @@ def planned_files(ch: RunChannels) -> dict[str, Callable[..., None]]:
 
 
 def write_run_report(log: RunLog, out_dir: str | Path, *, force: bool = False,
-                     field: str = "-o", remedy: str = REMEDY) -> RunReport:
+                     field: str = "-o", switch: str = "--force") -> RunReport:
     """Read ``log``, draw its PNGs and write the page into ``out_dir``, all or nothing
     (:func:`twin.analysis.report_folder.write_report_files`); ``force`` replaces files of
-    an earlier report there, else ``remedy`` is what the refusal asks for."""
+    an earlier report there, and ``switch`` is how the refusal names it."""
     out = Path(out_dir)
     ch = read_channels(log)
     marks = pump_marks(log)
@@ -384,7 +385,8 @@ def write_run_report(log: RunLog, out_dir: str | Path, *, force: bool = False,
 
     writers: dict[str, Callable[[Path], object]] = {n: png(d) for n, d in drawers.items()}
     writers[INDEX] = page
-    files = write_report_files(out, writers, field=field, force=force, expected=remedy)
+    files = write_report_files(out, writers, field=field, force=force,
+                               expected=_remedy(switch))
     if force:  # an earlier report's plot this log has none of would sit beside the new page
         for name in sorted(REPORT_PNGS - set(drawers)):
             (out / name).unlink(missing_ok=True)

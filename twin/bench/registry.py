@@ -261,7 +261,7 @@ def _print_list(as_json: bool) -> None:
 def run_cli(args: argparse.Namespace) -> int:
     """Execute ``twin bench``: list rigs, or run one and print its result."""
     if args.list or not args.name:
-        _print_list(as_json=getattr(args, "json", False))
+        _print_list(as_json=args.json)
         return 0
     spec = get_rig(args.name)
     parser = _rig_parser(spec)
@@ -269,7 +269,7 @@ def run_cli(args: argparse.Namespace) -> int:
         ns = parser.parse_args(args.rig_args)
     except SystemExit as exc:  # argparse already printed its one-line usage error
         return 0 if exc.code == 0 else 2
-    ns.json = ns.json or getattr(args, "json", False)  # given before the rig's name
+    ns.json = ns.json or args.json  # given before the rig's name
     if ns.series and not ns.json:  # the table has no place for series: it was ignored
         raise TwinInputError("time series are printed in the JSON only", field="--series",
                              expected="--json as well")

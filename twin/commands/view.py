@@ -78,7 +78,7 @@ def execute(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - start
     recovered = " (recovered)" if log.recovered else ""
     print(f"twin view: wrote {out}: {len(contents.entities_3d)} 3D entities, "
-          f"{len(contents.series_samples)} plotted channels, {log.t_end_s:.3f} s of "
+          f"{len(contents.series_samples)} plotted channels, {log.duration_s:.3f} s of "
           f"simulation{recovered}, in {elapsed:.2f} s")
     if field is not None:
         print(f"twin view: {contents.field_beside} measured channels beside the simulated "

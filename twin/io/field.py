@@ -69,7 +69,7 @@ import numpy as np
 
 from twin import units
 from twin.errors import TwinInputError
-from twin.params import read_input_text
+from twin.params import read_toml
 from twin.resources import data_path
 from twin.results import TimeSeries
 
@@ -427,12 +427,7 @@ def load_mapping(path: str | Path) -> Mapping:
     """Read a mapping file (TOML, see the module docstring)."""
     path = Path(path)
     where = str(path)
-    # missing, a directory, unreadable: one line naming it
-    text = read_input_text(path, expected="a TOML file")
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise TwinInputError(f"not a TOML file ({exc})", file=where) from None
+    _, raw = read_toml(path)  # missing, a directory, unreadable, not TOML: one line
     unknown = set(raw) - {"columns", "format"}
     if unknown:
         raise TwinInputError(f"unknown section {sorted(unknown)[0]!r}", file=where,

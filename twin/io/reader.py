@@ -145,6 +145,8 @@ class RunLog:
         self.t_end_s = contents.t_end_ns / 1e9
         #: time of the first message (s): 0 for a run, the log's start for a replay
         self.t_start_s = (contents.t_start_ns or 0) / 1e9
+        #: what it covers (s): a replay's span, not its end time on the field log's clock
+        self.duration_s = self.t_end_s - self.t_start_s
         self._series: dict[str, TimeSeries] = {}
         self._tracks: dict[str, FrameTrack] | None = None
 
@@ -188,6 +190,12 @@ class RunLog:
     def complete(self) -> bool:
         """True if the writer closed the log normally (``run_end`` status ``complete``)."""
         return not self.recovered and (self.run_end or {}).get("status") == "complete"
+
+    @property
+    def machine_attachment(self) -> Attachment | None:
+        """The attached machine file (``*.machine.toml``), None without one."""
+        return next((a for a in self.attachments.values()
+                     if a.name.endswith(".machine.toml")), None)
 
     # -- channels ----------------------------------------------------------------------
     def channel(self, topic: str, name: str) -> ChannelData:

@@ -94,9 +94,8 @@ def _run_text(log: RunLog, p_max: float, f_max: float, contents: RecordingConten
     lines = [f"# {log.path.name}", ""]
     status = "recovered up to the last complete chunk" if log.recovered else \
         (log.run_end or {}).get("status", "no run_end record")
-    span = log.t_end_s - log.t_start_s
     since = f" ({log.t_start_s:.3f}-{log.t_end_s:.3f} s)" if log.t_start_s > 0 else ""
-    lines.append(f"- status: {status}; {span:.3f} s of simulation{since}")
+    lines.append(f"- status: {status}; {log.duration_s:.3f} s of simulation{since}")
     lines += [f"- {k}: {v}" for k, v in log.metadata.items()]
     if log.attachments:
         lines.append("- attachments: " + ", ".join(sorted(log.attachments)))

@@ -285,8 +285,7 @@ def cylinder_geometry(machine_toml: bytes, overrides: Mapping[str, Any] | None =
 def log_cylinder_geometry(log: RunLog, contents: RecordingContents) -> dict[str, CylinderGeometry]:
     """Cylinder sizes from the log's machine file, {} (cylinders drawn as halves, with a
     note) when it is missing or unreadable."""
-    machine = next((a for a in log.attachments.values() if a.name.endswith(".machine.toml")),
-                   None)
+    machine = log.machine_attachment
     if machine is None:
         return {}
     try:
