@@ -159,11 +159,11 @@ def test_twin_modes_unknown_held_state_is_one_line(capsys):
 def test_lowering_in_clay_is_a_growing_boom_mode_through_the_main_spool():
     """Clay cycle with the former dump (tests/dig_paths.py: the bucket kept 62 % of its load),
     t = 16 s (back to the start, the boom lowering the loaded bucket): the boom's oil column
-    is negatively damped (measured 2.80 Hz, zeta -0.063), and only with its main spool free:
-    held, the same mode is damped (zeta +0.20). The spool meters 6 l/min in at -1.97 mm while
-    the head meters 60 l/min out at 165 bar and the rod side sits at -0.95 bar. (The bundled
+    is negatively damped (measured 2.82 Hz, zeta -0.068), and only with its main spool free:
+    held, the same mode is damped (zeta +0.21). The spool meters 5 l/min in at -2.00 mm while
+    the head meters 60 l/min out at 158 bar and the rod side sits at -0.95 bar. (The bundled
     cycle, which empties the bucket, lowers it with the mode damped: zeta +0.01 to +0.27 over
-    16.75-18.5 s.)"""
+    16.5-18.5 s.)"""
     model = TwinModel.from_scenario(parse_scenario(former_clay_dig(), str(DIG)), str(DIG))
     state, _ = simulate(model, duration=16.0)
     lin = linearise(model, state)

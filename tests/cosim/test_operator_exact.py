@@ -1,7 +1,9 @@
 """The tracking operator in Python floats gives the commands of its former numpy form, to the bit.
 
 The reference below is the numpy implementation the operator had before it was rewritten
-for speed (it runs at every 1 ms step); the run's results must not move by a rounding.
+for speed (it runs at every 1 ms step), with the conditional integration added since
+(session 8: the integral holds while a lever is at its limit and the error pushes it
+further); the run's results must not move by a rounding.
 """
 
 import copy
@@ -41,16 +43,23 @@ def _numpy_command(op, t, lengths, state):
     err = l_ref - lengths
     v_cmd = v_ref + op.k * err
     dt = max(t - state.t, 0.0)
-    state.integral = np.clip(state.integral + err * dt, -op.integral_limit, op.integral_limit)
+    grown = np.clip(state.integral + err * dt, -op.integral_limit, op.integral_limit)
     state.t = t
-    v_cmd = v_cmd + op.ki * state.integral
+
+    def stroke(i, v):
+        if abs(v) < op.v_deadband:
+            return 0.0
+        q = v * (op.area_head[i] if v >= 0 else op.area_rod[i])
+        return np.sign(v) * min(_numpy_stroke_fraction(op.gains[i], q), op.max_fraction)
+
     out = np.empty(len(op.functions))
     for i, v in enumerate(v_cmd):
-        if abs(v) < op.v_deadband:
-            out[i] = 0.0
-            continue
-        q = v * (op.area_head[i] if v >= 0 else op.area_rod[i])
-        out[i] = np.sign(v) * min(_numpy_stroke_fraction(op.gains[i], q), op.max_fraction)
+        out[i] = stroke(i, v + op.ki * grown[i])
+        limit = min(op.gains[i].max_fraction, op.max_fraction)
+        if abs(out[i]) >= limit and err[i] * out[i] > 0.0:  # at its limit, pushed further
+            grown[i] = state.integral[i]
+            out[i] = stroke(i, v + op.ki * grown[i])
+    state.integral = grown
     if state.lever is None:
         state.lever = out.copy()
     else:
@@ -68,18 +77,24 @@ def test_interp_inside_is_np_interp_to_the_bit_on_the_flow_gain_table(operator):
     assert np.isnan(interp_inside(float("nan"), xp.tolist(), fp.tolist()))
 
 
-def test_float_command_equals_the_numpy_command_to_the_bit(operator):
+@pytest.mark.parametrize("scatter_m", [0.01, 0.15])  # 0.15 m: levers at their limits
+def test_float_command_equals_the_numpy_command_to_the_bit(operator, scatter_m):
     rng = np.random.default_rng(3)
     mine, ref = operator.new_state(), operator.new_state()
-    t = 0.0
+    t, held = 0.0, 0
     for _ in range(3000):  # 3 s of 1 ms steps, lengths scattered around the plan
         t += 1e-3
-        lengths = operator.plan(t)[0] + rng.normal(0.0, 0.01, 3)
+        lengths = operator.plan(t)[0] + rng.normal(0.0, scatter_m, 3)
+        before = mine.integral.copy()
         got = operator.command(t, lengths, np.zeros(3), mine)
         want = _numpy_command(operator, t, lengths, ref)
         assert got.tolist() == want.tolist()
         assert mine.integral.tolist() == ref.integral.tolist()
         assert mine.lever.tolist() == ref.lever.tolist()
+        # held inside its limits: the conditional integration, not the clip
+        held += int(np.sum((mine.integral == before)
+                           & (np.abs(before) < operator.integral_limit)))
+    assert (held > 100) == (scatter_m > 0.1)  # the conditional integration was exercised
 
 
 def test_a_nan_length_gives_a_nan_command_as_before(operator):

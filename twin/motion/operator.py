@@ -93,6 +93,12 @@ class FlowGain:
         object.__setattr__(self, "_a_list", self._a_inc.tolist())
         object.__setattr__(self, "_x_list", self._x_inc.tolist())
 
+    @property
+    def max_fraction(self) -> float:
+        """The largest stroke fraction :meth:`stroke_fraction` gives: where the meter-in area
+        stops growing (0.879 of the DPX 100's 6.6 mm), or the full stroke."""
+        return min(max(self._x_list[-1] / self.stroke, 0.0), 1.0)
+
     def stroke_fraction(self, q: float) -> float:
         """|stroke| / full stroke for a flow |q| (m³/s), clamped to [0, 1]."""
         a_needed = abs(q) / self._q_per_area
@@ -122,7 +128,8 @@ def interp_inside(x: float, xp: Sequence[float], fp: Sequence[float]) -> float:
 
 @dataclass
 class TrackingState:
-    """What the operator remembers: the integral of the length error (m s) and the time."""
+    """What the operator remembers: the integral of the length error (m s), the time and the
+    lever positions."""
 
     integral: np.ndarray
     t: float = 0.0
@@ -134,7 +141,10 @@ class TrackingOperator:
 
     The integral term removes the steady lag that the feedforward leaves where the valve's
     real flow differs from its nominal flow gain (overrunning loads metered out, flow
-    sharing under saturation), as an operator's eye-hand loop does.
+    sharing under saturation), as an operator's eye-hand loop does. It stops growing while
+    a lever is at its limit and the error would push it further (conditional integration):
+    the spool cannot open more, and an integral that grew on regardless made the bucket
+    overrun the dump of the dig cycles by ~9 deg once the plan slowed.
 
     The lever follows the command through the hand (neuromuscular) lag ``hand_time_constant``
     (s), T_N of McRuer's operator Y_p = K e^(-tau s) / (T_N s + 1): the correction is
@@ -173,6 +183,8 @@ class TrackingOperator:
         self.anticipation = float(anticipation_s)  # s: feedforward read ahead on the plan
         self.rate_gains = None if rate_gains is None else [float(g) for g in rate_gains]
         self._area_head, self._area_rod = self.area_head.tolist(), self.area_rod.tolist()
+        #: the largest |stroke fraction| of each lever: the pilot limit or the flow gain's
+        self._lever_limits = [min(g.max_fraction, self.max_fraction) for g in self.gains]
         # a plan that gives float lists itself (twin.cosim.TipPlan: lists, speeds) saves
         # the arrays and their conversion back at every step; any other plan is converted
         self._plan_lists = getattr(plan, "lists", None) or self._lists_of_plan
@@ -199,17 +211,13 @@ class TrackingOperator:
         if self.rate_gains is not None:  # the lead: less lever when running ahead
             v_cmd = [c - g * (v - r) for c, g, v, r in
                      zip(v_cmd, self.rate_gains, speeds.tolist(), v_ref, strict=True)]
-        if state is not None:
+        if state is None:
+            out = [self._stroke(i, v) for i, v in enumerate(v_cmd)]
+        else:
             dt = max(t - state.t, 0.0)
-            lim = self.integral_limit
-            # np.clip(a, lo, hi) is min(max(a, lo), hi), NaN passed on as by max(nan, lo)
-            integral = [min(max(i + e * dt, -lim), lim)
-                        for i, e in zip(state.integral.tolist(), err, strict=True)]
+            out, integral = self._with_integral(v_cmd, err, state.integral.tolist(), dt)
             state.integral = np.array(integral)
             state.t = t
-            ki = self.ki
-            v_cmd = [v + ki * i for v, i in zip(v_cmd, integral, strict=True)]
-        out = [self._stroke(i, v) for i, v in enumerate(v_cmd)]
         if state is not None and self.hand_tau > 0.0:
             # forward Euler of T_N dx/dt = u - x (dt << T_N at the 1 ms macro step)
             if state.lever is not None:
@@ -217,6 +225,24 @@ class TrackingOperator:
                 out = [x + gain * (o - x) for x, o in zip(state.lever.tolist(), out, strict=True)]
             state.lever = np.array(out)
         return np.array(out)
+
+    def _with_integral(self, v_cmd: list[float], err: list[float], before: list[float],
+                       dt: float) -> tuple[list[float], list[float]]:
+        """Strokes with the integral term, and the integral (m s) after ``dt`` (s): it grows
+        by err dt within +-integral_limit, unless that lever is then at its limit with the
+        error pushing it further (conditional integration: it keeps its value)."""
+        lim, ki = self.integral_limit, self.ki
+        out, integral = [], []
+        for i, (v, e, i0) in enumerate(zip(v_cmd, err, before, strict=True)):
+            # np.clip(a, lo, hi) is min(max(a, lo), hi), NaN passed on as by max(nan, lo)
+            i1 = min(max(i0 + e * dt, -lim), lim)
+            stroke = self._stroke(i, v + ki * i1)
+            if abs(stroke) >= self._lever_limits[i] and e * stroke > 0.0:
+                i1 = i0
+                stroke = self._stroke(i, v + ki * i1)
+            out.append(stroke)
+            integral.append(i1)
+        return out, integral
 
     def _stroke(self, i: int, v: float) -> float:
         """Signed stroke fraction of function ``i`` for a commanded speed ``v`` (m/s)."""
