@@ -59,7 +59,13 @@ from twin.hydraulics.cylinder import geometry_from_machine, machine_cylinder
 from twin.hydraulics.motor import SwingDrive, load_swing_drive_params, swing_drive_from
 from twin.mechanics.machine import Machine, MechState, default_machine_toml
 from twin.mechanics.machine_data import machine_data_schema
-from twin.motion.operator import FlowGain, TrackingOperator, ValveTableOperator
+from twin.motion.operator import (
+    FlowGain,
+    PlanExcess,
+    TrackingOperator,
+    ValveTableOperator,
+    plan_excesses,
+)
 from twin.motion.trajectory import QuinticTrajectory
 from twin.params import parse_overrides
 from twin.results import machine_moving
@@ -256,6 +262,17 @@ class TwinModel:
     def swing_torque(self, y: np.ndarray) -> float:
         """Torque of the swing drive on the swing joint (N m; 0 without the drive)."""
         return float(y[self.i_swing_torque]) if self.swing_drive else 0.0
+
+    def plan_excesses(self) -> list[PlanExcess]:
+        """Where a trajectory operator's plan asks more oil of a section (its lever at the
+        limit) or of the pump (full displacement at the set speed) than they give
+        (:func:`twin.motion.operator.plan_excesses`); [] for a valve table."""
+        if not isinstance(self.operator, TrackingOperator) or self.scenario is None:
+            return []
+        via = self.scenario.operator.via
+        pump = getattr(self.circuit.supply, "model", None)
+        q_pump = pump.params.swash.d_max * self.engine_speed if pump is not None else None
+        return plan_excesses(self.operator, via[0].t_s, via[-1].t_s, q_pump)
 
     def stored_fixed_energy(self, x: np.ndarray) -> float:
         """Compression energy of the circuit's constant-volume nodes (J)."""

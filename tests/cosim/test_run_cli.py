@@ -23,6 +23,10 @@ def test_run_writes_a_log_and_a_json_summary(tmp_path, capsys):
                 "loop_residual_max_m", "energy_balance_rel_error", "realtime_factor"):
         assert key in fig
     assert fig["status"] == "complete"
+    # the bundled dump asks the pump 175 l/min of its 126 at 1500 r/min (12.6-14.1 s)
+    pump = [e for e in fig["plan_excess"] if e["function"] == "pump"]
+    assert len(pump) == 1 and pump[0]["reach_lpm"] == pytest.approx(84 * 1500 / 1000)
+    assert 12.0 < pump[0]["t_peak_s"] < 14.5 and pump[0]["asked_lpm"] > 150
     from twin.io.reader import RunLog
     log = RunLog.open(out)
     assert log.complete

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from twin.motion.operator import FlowGain, TrackingOperator
+from twin.motion.operator import FlowGain, TrackingOperator, plan_excesses
 
 DT = 1e-3  # s: the co-simulation's macro step
 # a linear valve: Cd = 1, margin = rho / 2 (1 m/s through the edge), 1e-3 m^2 at full stroke,
@@ -115,3 +115,20 @@ def test_dig_scenarios_give_the_operator_their_hand_lag_and_anticipation():
         update={"hand_time_constant_s": 0.2, "anticipation_s": 0.05})})
     op2 = make_operator(machine, circuit, sc2, str(path))
     assert (op2.hand_tau, op2.anticipation) == (0.2, 0.05)
+
+
+def test_plan_excesses_find_where_the_plan_asks_more_than_a_section_and_the_pump_give():
+    """A triangle of speed peaking at 1.5 m/s at 1 s: the unit valve gives 1 m/s (1e-3 m3/s)
+    at full stroke, so the section is short over |t - 1| < 1/3 s; a pump of 1.25e-3 m3/s over
+    |t - 1| < 1/6 s. Retracting asks the rod side's area, as the operator's flow gain does."""
+    op = _operator(_speed_plan(lambda t: 1.5 * max(1.0 - abs(t - 1.0), 0.0)))
+    section, pump = plan_excesses(op, 0.0, 2.0, pump_flow_m3_s=1.25e-3)
+    assert (section.function, pump.function) == ("boom", "pump")
+    assert (section.t_start_s, section.t_end_s) == pytest.approx((0.67, 1.33), abs=1e-9)
+    assert (pump.t_start_s, pump.t_end_s) == pytest.approx((0.84, 1.16), abs=1e-9)
+    assert section.t_peak_s == pytest.approx(1.0, abs=1e-9)
+    assert section.asked_m3_s == pytest.approx(1.5e-3, rel=1e-9)
+    assert section.reach_m3_s == pytest.approx(1e-3, rel=1e-12)
+    assert pump.reach_m3_s == 1.25e-3
+    slow = _operator(_speed_plan(lambda t: -0.9))  # within reach, retracting
+    assert plan_excesses(slow, 0.0, 2.0, pump_flow_m3_s=1.2e-3) == []

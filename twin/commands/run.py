@@ -26,10 +26,12 @@ from twin.commands.interrupts import held_while_building, ignored_while_closing
 from twin.errors import SimulationDiverged, TwinInputError
 from twin.outputs import OutputAppeared, check_output, fresh_part_path, part_path, put_in_place
 from twin.resources import bundled_path
+from twin.units import LPM
 
 if TYPE_CHECKING:  # pragma: no cover
     from twin.cosim import RunSummary, TwinModel
     from twin.io.sim_log import RunRecorder
+    from twin.motion.operator import PlanExcess
     from twin.scenario import Scenario
 
 DEFAULT_SCENARIO = "dig-clay-1500rpm.toml"
@@ -103,11 +105,30 @@ def execute(args: argparse.Namespace) -> int:
     finally:
         signal.signal(signal.SIGTERM, previous)
     figures = _figures(summary, log)
+    figures["plan_excess"] = [_excess_json(e) for e in model.plan_excesses()]
     if args.json:
         print(jsonout.dumps(figures))
     else:
         _print_summary(_title(sc.meta.name or path.name, args.set), figures, log)
+        _print_excesses(figures["plan_excess"])
     return 0 if summary.status == "complete" else 130
+
+
+def _excess_json(e: PlanExcess) -> dict:
+    """A stretch where the plan asks more oil than given, in edge units."""
+    return {"function": e.function, "t_start_s": e.t_start_s, "t_end_s": e.t_end_s,
+            "t_peak_s": e.t_peak_s, "asked_lpm": e.asked_m3_s / LPM,
+            "reach_lpm": e.reach_m3_s / LPM}
+
+
+def _print_excesses(excesses: list[dict]) -> None:
+    if not excesses:
+        return
+    print("  the plan asks more oil than the machine gives (the operator lags there):")
+    for e in excesses:
+        what = "the pump in all" if e["function"] == "pump" else f"{e['function']} section"
+        print(f"    {e['t_start_s']:.2f}-{e['t_end_s']:.2f} s: {what} {e['asked_lpm']:.0f} l/min "
+              f"at {e['t_peak_s']:.2f} s, {e['reach_lpm']:.0f} l/min given")
 
 
 def _title(name: str, sets: list[str]) -> str:

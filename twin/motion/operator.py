@@ -93,6 +93,11 @@ class FlowGain:
         object.__setattr__(self, "_a_list", self._a_inc.tolist())
         object.__setattr__(self, "_x_list", self._x_inc.tolist())
 
+    def flow_at(self, fraction: float) -> float:
+        """Flow (m³/s) the meter-in edge passes at the LS margin with the spool at
+        ``fraction`` of its full stroke (eq. 2.10 on the area curve)."""
+        return float(np.interp(fraction * self.stroke, self.area_x, self.area)) * self._q_per_area
+
     @property
     def max_fraction(self) -> float:
         """The largest stroke fraction :meth:`stroke_fraction` gives: where the meter-in area
@@ -253,3 +258,60 @@ class TrackingOperator:
         frac = self.gains[i].stroke_fraction(q)
         sign = 1.0 if v > 0.0 else -1.0 if v < 0.0 else v  # np.sign: NaN stays NaN
         return sign * min(frac, self.max_fraction)
+
+
+@dataclass(frozen=True)
+class PlanExcess:
+    """A stretch of a plan that asks more oil than the machine can give (SI): ``function``
+    (a section, or "pump" for the sum of them), the stretch ``t_start_s``..``t_end_s``, and
+    at its worst instant ``t_peak_s`` the flow asked and the flow within reach (m³/s)."""
+
+    function: str
+    t_start_s: float
+    t_end_s: float
+    t_peak_s: float
+    asked_m3_s: float
+    reach_m3_s: float
+
+
+def plan_excesses(op: TrackingOperator, t_start_s: float, t_end_s: float,
+                  pump_flow_m3_s: float | None = None, step_s: float = 0.01
+                  ) -> list[PlanExcess]:
+    """Where the planned speeds need more flow than a section gives with its lever at the
+    limit (at the LS margin, eq. 2.10), or, with ``pump_flow_m3_s`` (the pump at full
+    displacement), more than the pump gives in all (the sections then share it, §3.3.3, and
+    every function falls behind). The operator cannot follow the plan there: it lags, and
+    its feedback catches up afterwards. A load that overruns (the arm falling outwards)
+    moves as fast as its meter-out edge lets it, on oil the pump need not give, so such a
+    stretch may still be followed. Sampled every ``step_s`` (s) from ``t_start_s`` to
+    ``t_end_s`` (the plan's via points)."""
+    times = np.arange(t_start_s, t_end_s + 0.5 * step_s, step_s)
+    speeds = np.array([np.asarray(op.plan(float(t))[1], float) for t in times])
+    flows = np.abs(np.where(speeds >= 0, speeds * op.area_head, -speeds * op.area_rod))
+    reach = np.array([g.flow_at(lim) for g, lim in zip(op.gains, op._lever_limits,
+                                                       strict=True)])
+    out = []
+    for i, name in enumerate(op.functions):
+        out += _stretches(name, times, flows[:, i], np.full(len(times), reach[i]))
+    if pump_flow_m3_s is not None:
+        out += _stretches("pump", times, flows.sum(axis=1), np.full(len(times), pump_flow_m3_s))
+    return sorted(out, key=lambda e: e.t_start_s)
+
+
+def _stretches(name: str, times: np.ndarray, asked: np.ndarray, reach: np.ndarray
+               ) -> list[PlanExcess]:
+    over = asked > reach
+    out = []
+    k = 0
+    while k < len(times):
+        if not over[k]:
+            k += 1
+            continue
+        j = k
+        while j + 1 < len(times) and over[j + 1]:
+            j += 1
+        peak = k + int(np.argmax(asked[k:j + 1]))
+        out.append(PlanExcess(name, float(times[k]), float(times[j]), float(times[peak]),
+                              float(asked[peak]), float(reach[peak])))
+        k = j + 1
+    return out
