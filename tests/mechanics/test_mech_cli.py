@@ -205,3 +205,33 @@ def test_a_demo_fall_option_without_demo_fall_is_one_line(capsys, flags):
     assert captured.out == ""
     assert captured.err == (f"twin machine: {flags[0]}: is an option of the demo fall "
                             "(expected --demo-fall OUT.json as well)\n")
+
+
+def test_demo_fall_times_are_spelled_with_their_unit(tmp_path, capsys):
+    """Audit: the demo fall took --duration S / --dt S where every other command takes
+    --duration-s; the unit-spelled names are the documented ones."""
+    out = tmp_path / "fall.json"
+    assert main(["machine", "--demo-fall", str(out), "--duration-s", "0.1", "--dt-s", "0.002"]) == 0
+    doc = json.loads(out.read_text())
+    assert (doc["duration_s"], doc["dt_s"]) == (0.1, 0.002)
+    assert "passive fall, 0.1 s at dt = 2 ms" in capsys.readouterr().out
+    line = run_bad(["machine", "--demo-fall", str(tmp_path / "f.json"), "--dt-s", "0"], capsys)
+    assert line == "twin machine: --dt-s: 0.0 is not a positive time (expected seconds > 0)"
+
+
+def test_demo_fall_help_shows_only_the_unit_spelled_times(capsys):
+    with pytest.raises(SystemExit):
+        main(["machine", "--help"])
+    out = capsys.readouterr().out
+    assert "--duration-s S" in out and "--dt-s S" in out
+    assert "--duration " not in out and "--dt " not in out
+
+
+@pytest.mark.parametrize("flags", [["--duration", "0.1", "--duration-s", "0.2"],
+                                   ["--dt-s", "0.001", "--dt", "0.002"]])
+def test_demo_fall_time_under_both_spellings_is_one_line(tmp_path, capsys, flags):
+    with pytest.raises(SystemExit) as stop:  # argparse stops on its own errors
+        main(["machine", "--demo-fall", str(tmp_path / "f.json"), *flags])
+    assert stop.value.code == 2
+    assert capsys.readouterr().err == (f"twin machine: argument {flags[2]}: given as "
+                                       f"{flags[0]} too (give one of them)\n")

@@ -1,14 +1,15 @@
 """``twin machine``: the machine model's facts, or a passive fall of its mechanics.
 
     twin machine [--urdf U] [--machine M] [--json]
-    twin machine --demo-fall OUT.json [--duration S] [--dt S] [--method midpoint] [--force]
+    twin machine --demo-fall OUT.json [--duration-s S] [--dt-s S] [--method midpoint] [--force]
 
 Facts: reach at ground, dig depth, dump and cutting height, link lengths and masses,
 joint ranges, cylinder sizes and strokes, total mass (computed from the URDF within the
 joint limits). The demo fall integrates the mechanics alone with the cylinders free, from
 all cylinders at mid-stroke, and writes its channels and invariants (loop closure error,
 energy drift) as JSON. OUT.json is never one of the inputs, an existing one is kept
-unless ``--force``, and it appears only when complete.
+unless ``--force``, and it appears only when complete. ``--duration`` and ``--dt``, the
+first spellings, still work (hidden from ``--help``); an error names the spelling given.
 """
 
 from __future__ import annotations
@@ -28,6 +29,22 @@ MAX_STEPS = 2_000_000
 #: the demo fall's options when not given (None in the parser: given without --demo-fall,
 #: they are refused, not ignored)
 FALL_DEFAULTS = {"duration": 20.0, "dt": 1e-3, "method": "midpoint"}
+#: the demo fall's times: dest -> (documented flag, first spelling kept as a hidden alias so
+#: that no script breaks; every other command spells its times with the unit, --duration-s)
+TIME_FLAGS = {"duration": ("--duration-s", "--duration"), "dt": ("--dt-s", "--dt")}
+
+
+class _Seconds(argparse.Action):
+    """Stores a time given under either of its spellings, and which one (``<dest>_flag``),
+    so that an error names what the user typed; both spellings at once are refused."""
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        flag_attr = f"{self.dest}_flag"
+        earlier = getattr(namespace, flag_attr, None)
+        if earlier is not None and earlier != option_string:
+            raise argparse.ArgumentError(self, f"given as {earlier} too (give one of them)")
+        setattr(namespace, self.dest, values)
+        setattr(namespace, flag_attr, option_string)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -37,11 +54,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--demo-fall", type=Path, metavar="OUT.json",
                         help="run the passive fall and write it to OUT.json")
-    parser.add_argument("--duration", type=float, default=None, metavar="S",
-                        help="demo fall: simulated time (s, default "
-                             f"{FALL_DEFAULTS['duration']:g})")
-    parser.add_argument("--dt", type=float, default=None, metavar="S",
-                        help=f"demo fall: time step (s, default {FALL_DEFAULTS['dt']:g})")
+    helps = {"duration": f"demo fall: simulated time (s, default {FALL_DEFAULTS['duration']:g})",
+             "dt": f"demo fall: time step (s, default {FALL_DEFAULTS['dt']:g})"}
+    for dest, (flag, alias) in TIME_FLAGS.items():
+        parser.add_argument(flag, dest=dest, type=float, default=None, metavar="S",
+                            action=_Seconds, help=helps[dest])
+        parser.add_argument(alias, dest=dest, type=float, default=None, action=_Seconds,
+                            help=argparse.SUPPRESS)
     parser.add_argument("--method", default=None,
                         choices=("midpoint", "rk4", "semi_implicit"),
                         help=f"demo fall: integrator (default {FALL_DEFAULTS['method']})")
@@ -74,7 +93,7 @@ def execute(args: argparse.Namespace) -> int:
 
     _fall_options(args)
     if args.demo_fall is not None:  # the cheap checks before the machine is built
-        _check_fall_times(args.duration, args.dt)
+        _check_fall_times(args)
         _check_fall_output(args)
     settings = IntegratorSettings(method=args.method)
     machine = Machine.load(args.urdf, args.machine, settings=settings)
@@ -95,7 +114,8 @@ def _fall_options(args: argparse.Namespace) -> None:
     refused (``twin machine --duration 2`` printed the facts as if it had not been given)."""
     # a value option is given when it is not None: 0.0 == False made ``--duration 0`` read
     # as absent; the flag is given when it is True
-    given = [f"--{name}" for name in FALL_DEFAULTS if getattr(args, name) is not None]
+    given = [_time_flag(args, name) if name in TIME_FLAGS else f"--{name}"
+             for name in FALL_DEFAULTS if getattr(args, name) is not None]
     if args.force:
         given.append("--force")
     if given and args.demo_fall is None:
@@ -106,22 +126,29 @@ def _fall_options(args: argparse.Namespace) -> None:
             setattr(args, name, default)
 
 
-def _check_fall_times(duration: float, dt: float) -> None:
-    for name, value in (("--duration", duration), ("--dt", dt)):
+def _time_flag(args: argparse.Namespace, dest: str) -> str:
+    """The spelling of a demo-fall time the user gave (the documented one when not given)."""
+    return getattr(args, f"{dest}_flag", None) or TIME_FLAGS[dest][0]
+
+
+def _check_fall_times(args: argparse.Namespace) -> None:
+    duration, dt = args.duration, args.dt
+    duration_flag, dt_flag = _time_flag(args, "duration"), _time_flag(args, "dt")
+    for name, value in ((duration_flag, duration), (dt_flag, dt)):
         if not (math.isfinite(value) and value > 0):
             raise TwinInputError(f"{value} is not a positive time", field=name,
                                  expected="seconds > 0")
     if dt > duration:
-        raise TwinInputError("time step longer than the run", field="--dt")
+        raise TwinInputError("time step longer than the run", field=dt_flag)
     if dt < MIN_DT_S:
-        raise TwinInputError(f"{dt:g} s is below the smallest time step", field="--dt",
+        raise TwinInputError(f"{dt:g} s is below the smallest time step", field=dt_flag,
                              expected=f">= {MIN_DT_S:g} s")
     steps = duration / dt  # a float: 1e308 / 1e-5 is inf, which an int cannot hold
     if steps > MAX_STEPS:
         raise TwinInputError(f"{duration:g} s at dt = {dt:g} s is {steps:.3g} steps",
-                             field="--duration",
-                             expected=f"at most {MAX_STEPS} steps: a shorter --duration or "
-                                      "a larger --dt")
+                             field=duration_flag,
+                             expected=f"at most {MAX_STEPS} steps: a shorter {duration_flag} "
+                                      f"or a larger {dt_flag}")
 
 
 def _check_fall_output(args: argparse.Namespace) -> None:
