@@ -49,3 +49,29 @@ def test_no_command_is_one_line_on_stderr(capsys):
     assert captured.out == ""
     lines = captured.err.strip().splitlines()
     assert len(lines) == 1 and "no command given" in lines[0] and "run" in lines[0]
+
+
+@pytest.mark.parametrize("argv, option, expected", [
+    (["replay", "f.csv", "-o", ""], "-o/--output", "a file name"),
+    (["import", "f.csv", "-o", ""], "-o/--output", "a file name"),
+    (["calibrate", "f.csv", "--output", ""], "-o/--output", "a file name"),
+    (["run", "-o", ""], "-o/--output", "a file name"),
+    (["sweep", "s.toml", "--set", "a=1", "-o", ""], "-o/--output", "a file name"),
+    (["sweep", "s.toml", "--set", "a=1", "-o", "t.csv", "--logs", ""], "--logs",
+     "a folder name"),
+    (["view", "run.mcap", "--rrd", ""], "--rrd", "a file name"),
+    (["machine", "--demo-fall", ""], "--demo-fall", "a file name"),
+    (["compare", "f.csv", "run.mcap", "--report", ""], "--report", "a folder name"),
+    (["report", "run.mcap", "-o", ""], "-o/--out", "a folder name"),
+])
+def test_an_empty_output_path_is_refused_before_any_work(argv, option, expected, capsys,
+                                                         tmp_path, monkeypatch):
+    """Audit: ``-o ""`` (an unset shell variable) fell back to the default output, to no
+    output, or to the current folder, without a word."""
+    monkeypatch.chdir(tmp_path)
+    assert exit_status(argv) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err == (f"twin {argv[0]}: argument {option}: an empty path "
+                            f"(expected {expected})\n")
+    assert list(tmp_path.iterdir()) == []

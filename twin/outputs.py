@@ -15,6 +15,7 @@ behind: the next command writing ``OUT`` removes it (:func:`fresh_part_path`).
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import errno
 import glob
@@ -35,6 +36,27 @@ _PID = re.compile(r"[1-9][0-9]*")
 #: os.link errors that mean "this file system has no hard links", not "the target exists"
 _NO_HARD_LINKS = {errno.EPERM, errno.ENOTSUP, errno.EOPNOTSUPP, errno.ENOSYS, errno.EXDEV,
                   errno.EMLINK}
+
+
+def file_name(text: str) -> Path:
+    """The argparse type of every output file option (``-o``, ``--rrd``, ``--demo-fall``).
+
+    An empty path (``-o "$OUT"`` with OUT unset) is refused as the parser reads it, before
+    any work: commands read ``""`` as not given (the default output, or none at all) or as
+    the current folder, without a word."""
+    return _not_empty(text, "a file name")
+
+
+def folder_name(text: str) -> Path:
+    """The argparse type of every output folder option (``--logs``, ``--report``, ``-o
+    DIR``): an empty one is refused as in :func:`file_name`."""
+    return _not_empty(text, "a folder name")
+
+
+def _not_empty(text: str, expected: str) -> Path:
+    if not text:  # argparse names the option: "argument -o/--output: ..."
+        raise argparse.ArgumentTypeError(f"an empty path (expected {expected})")
+    return Path(text)
 
 
 def check_output(out: Path, *, field: str | None, force: bool, suffix: str | None = None,

@@ -20,6 +20,7 @@ from pathlib import Path
 from twin.commands import jsonout
 from twin.commands.interrupts import held_while_building
 from twin.errors import TwinInputError
+from twin.outputs import file_name
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -27,7 +28,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="field or bench log (CSV or MCAP, field-log columns)")
     parser.add_argument("--params", action="append", metavar="NAME[,NAME...]",
                         help="parameters to fit (see --list)")
-    parser.add_argument("-o", "--output", metavar="NEW.toml",
+    parser.add_argument("-o", "--output", type=file_name, metavar="NEW.toml",
                         help="write the calibrated parameter set here")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     parser.add_argument("--list", action="store_true", help="list the parameters and exit")

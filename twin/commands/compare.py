@@ -23,6 +23,7 @@ from typing import Any
 
 from twin.commands import jsonout
 from twin.errors import TwinInputError
+from twin.outputs import folder_name
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 
@@ -35,7 +36,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                              "CH=/topic/field pairs a channel with another run-log field")
     parser.add_argument("--mapping", metavar="MAP.toml",
                         help="column mapping for a MEASURED CSV from another logger")
-    parser.add_argument("--report", metavar="DIR", help="write index.html and PNGs here")
+    parser.add_argument("--report", type=folder_name, metavar="DIR",
+                        help="write index.html and PNGs here")
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
     parser.add_argument("--fail-above", action="append", default=[], metavar="CH=VALUE",
                         help="exit 1 if NRMSE %% of CH (or CH.KEY) exceeds VALUE")

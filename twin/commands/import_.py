@@ -14,12 +14,12 @@ import argparse
 from pathlib import Path
 
 from twin.commands import jsonout
-from twin.outputs import check_output, written_atomically
+from twin.outputs import check_output, file_name, written_atomically
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("field", metavar="FIELD", help="field log: CSV or MCAP")
-    parser.add_argument("-o", "--output", metavar="OUT.mcap",
+    parser.add_argument("-o", "--output", type=file_name, metavar="OUT.mcap",
                         help="write the imported log here (without it: report only)")
     parser.add_argument("--mapping", metavar="MAP.toml",
                         help="column names of another logger -> canonical names and units")

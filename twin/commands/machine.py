@@ -20,7 +20,7 @@ from pathlib import Path
 
 from twin.commands import jsonout
 from twin.errors import TwinInputError
-from twin.outputs import check_output, written_atomically
+from twin.outputs import check_output, file_name, written_atomically
 
 #: smallest demo-fall time step (s): 100 x below the default, far below what the fall needs
 MIN_DT_S = 1e-5
@@ -52,7 +52,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--machine", type=Path, metavar="M",
                         help="machine data TOML (default: bundled es850zt.machine.toml)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.add_argument("--demo-fall", type=Path, metavar="OUT.json",
+    parser.add_argument("--demo-fall", type=file_name, metavar="OUT.json",
                         help="run the passive fall and write it to OUT.json")
     helps = {"duration": f"demo fall: simulated time (s, default {FALL_DEFAULTS['duration']:g})",
              "dt": f"demo fall: time step (s, default {FALL_DEFAULTS['dt']:g})"}

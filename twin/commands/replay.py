@@ -18,12 +18,12 @@ from pathlib import Path
 from twin.commands import jsonout
 from twin.commands.interrupts import held_while_building
 from twin.errors import TwinInputError
-from twin.outputs import check_output, written_atomically
+from twin.outputs import check_output, file_name, written_atomically
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("field", metavar="FIELD", help="field log: CSV or MCAP")
-    parser.add_argument("-o", "--output", metavar="RUN.mcap",
+    parser.add_argument("-o", "--output", type=file_name, metavar="RUN.mcap",
                         help="run log to write (default: <FIELD stem>.replay.mcap here)")
     parser.add_argument("--mode", choices=("hydraulics", "full"), default="hydraulics",
                         help="hydraulics: pump + valve on the measured cylinder pressures "

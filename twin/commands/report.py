@@ -14,13 +14,14 @@ import argparse
 from pathlib import Path
 
 from twin.commands import jsonout
+from twin.outputs import folder_name
 
 FIELD = "-o"
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("log", type=Path, metavar="RUN.mcap", help="run log (MCAP)")
-    parser.add_argument("-o", "--out", type=Path, required=True, metavar="DIR",
+    parser.add_argument("-o", "--out", type=folder_name, required=True, metavar="DIR",
                         help="folder for index.html and the PNGs")
     parser.add_argument("--force", action="store_true",
                         help="replace the files of an earlier report in DIR")

@@ -24,7 +24,14 @@ from typing import TYPE_CHECKING
 from twin.commands import jsonout
 from twin.commands.interrupts import held_while_building, ignored_while_closing
 from twin.errors import SimulationDiverged, TwinInputError
-from twin.outputs import OutputAppeared, check_output, fresh_part_path, part_path, put_in_place
+from twin.outputs import (
+    OutputAppeared,
+    check_output,
+    file_name,
+    fresh_part_path,
+    part_path,
+    put_in_place,
+)
 from twin.resources import bundled_path
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -67,7 +74,8 @@ _LINES = (
 def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", nargs="?", help=f"scenario TOML (default: bundled "
                                                f"scenarios/{DEFAULT_SCENARIO})")
-    p.add_argument("-o", "--output", default="run.mcap", help="run log (MCAP), default run.mcap")
+    p.add_argument("-o", "--output", type=file_name, default="run.mcap",
+                   help="run log (MCAP), default run.mcap")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.add_argument("--no-log", action="store_true", help="do not write a log")
     p.add_argument("--duration-s", type=float, default=None,

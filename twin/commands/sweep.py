@@ -24,6 +24,8 @@ from twin.errors import TwinInputError
 from twin.outputs import (
     check_folder,
     check_output,
+    file_name,
+    folder_name,
     make_folder,
     remove_stale_parts,
     written_atomically,
@@ -42,14 +44,16 @@ def configure(p: argparse.ArgumentParser) -> None:
                         "and its values (TOML numbers or strings); repeat for more fields")
     p.add_argument("--zip", action="store_true",
                    help="pair the --set lists element-wise instead of the full grid")
-    p.add_argument("-o", "--output", required=True, help="the table of the cases (CSV)")
+    p.add_argument("-o", "--output", type=file_name, required=True,
+                   help="the table of the cases (CSV)")
     p.add_argument("--workers", type=int, default=None,
                    help="worker processes (default: one per core; at most one per case; "
                         "1: run in this process)")
     p.add_argument("--dask", metavar="local|tcp://HOST:PORT", default=None,
                    help="run on Dask: a local cluster on 127.0.0.1, or a running scheduler "
                         "(needs twin[sweep])")
-    p.add_argument("--logs", metavar="DIR", default=None, help="write each case's MCAP log here")
+    p.add_argument("--logs", type=folder_name, metavar="DIR", default=None,
+                   help="write each case's MCAP log here")
     p.add_argument("--duration-s", type=float, default=None,
                    help="stop every case after this simulated time (default: the scenario's)")
     p.add_argument("--compile", choices=("auto", "always", "never"), default="auto",

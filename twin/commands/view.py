@@ -16,12 +16,12 @@ import time
 from pathlib import Path
 
 from twin.errors import TwinInputError
-from twin.outputs import check_output
+from twin.outputs import check_output, file_name
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("log", type=Path, metavar="RUN.mcap", help="run log (MCAP)")
-    parser.add_argument("--rrd", type=Path, metavar="OUT.rrd",
+    parser.add_argument("--rrd", type=file_name, metavar="OUT.rrd",
                         help="write the recording to this file, without a viewer")
     parser.add_argument("--spawn", action="store_true", help="open the Rerun viewer")
     parser.add_argument("--field", type=Path, metavar="FIELD",
