@@ -171,7 +171,7 @@ def test_cycle_figures_by_hand():
     """p_ls: 20 bar, ramp 1-2 s to 200 bar, hold, ramp down over 1 s; twin holds 0.5 s longer.
 
     threshold = 20 + 0.25 * 180 = 65 bar: up crossing at 1.25 s, down at 6.75 s (measured)
-    and 7.25 s (twin): cycle times 5.5 s and 6.0 s. p_pump = p_ls + 20 bar, q = 60 l/min:
+    and 7.25 s (twin): active spans 5.5 s and 6.0 s. p_pump = p_ls + 20 bar, q = 60 l/min:
     energy = q * integral(p dt) = 1e-3 m3/s * (40 bar * 10 s + 180 bar * 5 s) = 130 kJ,
     twin + 1e-3 * 180 bar * 0.5 s = 139 kJ.
     """
@@ -188,9 +188,10 @@ def test_cycle_figures_by_hand():
         ts.add("q_pump", q, "m3/s")
     result = compare(traces_from_series(meas), traces_from_series(twin), offset_s=0.0)
     cycle = dict(f.to_json() for f in result.cycle)
-    assert cycle["cycle_time_s"]["measured"] == pytest.approx(5.5, abs=1e-9)
-    assert cycle["cycle_time_s"]["twin"] == pytest.approx(6.0, abs=1e-9)
-    assert cycle["cycle_time_s"]["error"] == pytest.approx(0.5, abs=1e-9)
+    assert "cycle_time_s" not in cycle  # it was the active span, not a cycle time
+    assert cycle["active_span_p_ls_s"]["measured"] == pytest.approx(5.5, abs=1e-9)
+    assert cycle["active_span_p_ls_s"]["twin"] == pytest.approx(6.0, abs=1e-9)
+    assert cycle["active_span_p_ls_s"]["error"] == pytest.approx(0.5, abs=1e-9)
     assert cycle["peak_p_pump_bar"]["measured"] == pytest.approx(220.0)
     assert cycle["peak_p_pump_bar"]["error"] == pytest.approx(0.0)
     assert cycle["energy_pump_kJ"]["measured"] == pytest.approx(130.0, rel=1e-9)
@@ -250,3 +251,15 @@ def test_gates():
         Gate.parse("swash=1").check(result)
     with pytest.raises(TwinInputError, match="no figure"):
         Gate.parse("p_pump.rmse_psi=1").check(result)
+
+
+def test_a_gate_on_the_former_cycle_time_lists_the_cycle_figures():
+    """Audit: ``cycle_time_s`` was the span of high LS (here pump) pressure, not a cycle time
+    (0.25 s on the 15 s sample log); a script gating it learns the figure's new name."""
+    t = np.arange(1000) * DT
+    y = (100 + 50 * np.sin(2 * np.pi * t / 2.0)) * BAR
+    result = compare(series(t, p_pump=y), series(t, p_pump=1.05 * y), offset_s=0.0)
+    with pytest.raises(TwinInputError) as err:
+        Gate.parse("cycle.cycle_time_s=0.5").check(result)
+    assert str(err.value) == ("--fail-above: no figure 'cycle_time_s' for cycle (expected one "
+                              "of active_span_p_pump_s, peak_p_pump_bar)")

@@ -80,8 +80,12 @@ def test_report_writes_html_and_pngs(tmp_path, capsys):
     twin = write_field_csv(tmp_path / "s.csv", T, scale=1.05)
     out = tmp_path / "report"
     assert main(["compare", str(measured), str(twin), "--report", str(out)]) == 0
-    assert f"report: {out / 'index.html'}" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert f"report: {out / 'index.html'}" in printed
     page = (out / "index.html").read_text()
+    # the span of high pump pressure (no p_ls here), called cycle_time_s until the audit
+    assert "<tr><th>active_span_p_pump_s</th>" in page and "cycle_time" not in page
+    assert "\nactive_span_p_pump_s " in printed and "cycle_time" not in printed
     for name in ("p_pump", "swash"):
         png = out / f"{name}.png"
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000

@@ -21,11 +21,14 @@ Procedure (``compare``):
    counted points); maximum error = max |e|; bias = mean(e);
    R² = 1 - Σe² / Σ(measured - mean(measured))²; lag = residual lag of that channel after
    the common offset (same estimator).
-4. **Cycle figures**, where the channels allow: cycle time (from the first rise to the
-   last fall of the load-sensing pressure - the pump pressure if there is none - through
-   25 % of the measured range above its minimum, crossings interpolated linearly; the
-   same absolute threshold on both sides), the peak of every pressure channel, and the
-   hydraulic energy delivered by the pump, ∫ p_pump·q_pump dt.
+4. **Cycle figures**, where the channels allow: the active span ``active_span_p_ls`` (from
+   the first rise to the last fall of the load-sensing pressure - the pump pressure if
+   there is none: ``active_span_p_pump`` - through 25 % of the measured range above its
+   minimum, crossings interpolated linearly; the same absolute threshold on both sides),
+   the peak of every pressure channel, and the hydraulic energy delivered by the pump,
+   ∫ p_pump·q_pump dt. The active span is no cycle time: a pressure peak (a cut-off, an end
+   stop) makes 25 % of the range a high threshold (0.25 s on the 15 s sample log); it was
+   called ``cycle_time`` until that was found.
 
 Everything is SI inside; ``to_json`` gives edge units with the unit in every key.
 """
@@ -271,7 +274,7 @@ def channel_figures(name: str, unit: str, measured: np.ndarray, twin: np.ndarray
 class CycleFigure:
     """One cycle-level figure, measured and twin, SI."""
 
-    name: str  # e.g. "cycle_time", "peak_p_pump", "energy_pump"
+    name: str  # e.g. "active_span_p_ls", "peak_p_pump", "energy_pump"
     unit: str
     measured: float
     twin: float
@@ -335,7 +338,8 @@ def _crossing(g: np.ndarray, v: np.ndarray, i: int, threshold: float) -> float:
 def cycle_figures(grid: np.ndarray, aligned: Mapping[str, tuple[np.ndarray, np.ndarray,
                                                                 np.ndarray]],
                   units_of: Mapping[str, str]) -> list[CycleFigure]:
-    """Cycle time, peak pressures and pump energy, where the channels allow."""
+    """Active span of the LS (or pump) pressure, peak pressures and pump energy, where the
+    channels allow."""
     out: list[CycleFigure] = []
     activity = next((c for c in ACTIVITY_CHANNELS if c in aligned), None)
     if activity is not None:
@@ -344,7 +348,8 @@ def cycle_figures(grid: np.ndarray, aligned: Mapping[str, tuple[np.ndarray, np.n
             lo, hi = float(m[mask].min()), float(m[mask].max())
             threshold = lo + CYCLE_THRESHOLD_FRACTION * (hi - lo)
             if hi > lo:
-                out.append(CycleFigure("cycle_time", "s", active_span(grid, m, mask, threshold),
+                out.append(CycleFigure(f"active_span_{activity}", "s",
+                                       active_span(grid, m, mask, threshold),
                                        active_span(grid, s, mask, threshold)))
     for name, (m, s, mask) in aligned.items():
         if units_of[name] == "Pa" and mask.any():
@@ -548,7 +553,7 @@ def _channels_of(measured: Mapping[str, Trace], twin: Mapping[str, Trace],
 class Gate:
     """``--fail-above CH=VALUE``: fail when |figure| > limit. The default figure is
     NRMSE in %; ``CH.KEY=VALUE`` names another JSON key (``p_pump.rmse_bar=3``,
-    ``cycle.cycle_time_s=0.5`` - the error of a cycle figure)."""
+    ``cycle.active_span_p_ls_s=0.5`` - the error of a cycle figure)."""
 
     channel: str
     key: str
@@ -579,9 +584,12 @@ class Gate:
                                  expected="one of " + ", ".join(comparison.channels))
         try:
             value = comparison.figure(self.channel, self.key)
-        except KeyError:
+        except KeyError:  # e.g. cycle.cycle_time_s, the active span's former name
+            data = comparison.to_json()
+            keys = data["cycle"] if self.channel == "cycle" else data["channels"][self.channel]
             raise TwinInputError(f"no figure {self.key!r} for {self.channel}",
-                                 field="--fail-above") from None
+                                 field="--fail-above",
+                                 expected="one of " + ", ".join(keys)) from None
         if not isinstance(value, int | float) or isinstance(value, bool):
             return False, None  # a figure that could not be computed does not pass
         return abs(value) <= self.limit, float(value)

@@ -8,8 +8,8 @@ grid and compared channel by channel (:mod:`twin.analysis.compare`). ``--json`` 
 the figures as one JSON object (keys with units); ``--report DIR`` writes an HTML page
 and one PNG per channel; ``--fail-above CH=VALUE`` (repeatable) exits 1 when the NRMSE
 (%) of channel CH exceeds VALUE (``CH.KEY=VALUE`` for another figure, e.g.
-``p_pump.rmse_bar=3`` or ``cycle.cycle_time_s=0.5``). User errors exit 2. A twin run log
-as MEASURED with a field log as RUN (swapped arguments) gets one warning line on stderr
+``p_pump.rmse_bar=3`` or ``cycle.active_span_p_ls_s=0.5``). User errors exit 2. A twin run
+log as MEASURED with a field log as RUN (swapped arguments) gets one warning line on stderr
 once compared (a user error instead is its one line alone).
 """
 
