@@ -106,25 +106,37 @@ def parse_names(text: str | Sequence[str]) -> list[str]:
     return names
 
 
+def edge_value(v: float, unit: str, difference: bool = False) -> float:
+    """A parameter's SI value (or a difference of two) in its display unit."""
+    if unit == "1":
+        return v
+    if difference:
+        return v / (units.to_si(1.0, unit) - units.to_si(0.0, unit))
+    return units.from_si(v, unit)
+
+
 @dataclass
 class Estimate:
-    """One fitted parameter (SI inside; ``to_json`` in its display unit)."""
+    """One fitted parameter (SI inside; ``to_json`` in its display unit). ``start``: where
+    the fit started, ``given``: the value of the given parameter sets (the same unless a
+    probe around it fitted better, :func:`_best_start`; None: the same)."""
 
     name: str
     start: float
     value: float
     sigma: float
     unit: str
+    given: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.given is None:
+            self.given = self.start
 
     def edge(self, v: float, difference: bool = False) -> float:
-        if self.unit == "1":
-            return v
-        if difference:
-            return v / (units.to_si(1.0, self.unit) - units.to_si(0.0, self.unit))
-        return units.from_si(v, self.unit)
+        return edge_value(v, self.unit, difference)
 
     def to_json(self) -> dict[str, Any]:
-        return {"unit": self.unit, "start": self.edge(self.start),
+        return {"unit": self.unit, "given": self.edge(self.given), "start": self.edge(self.start),
                 "estimate": self.edge(self.value),
                 "sigma": self.edge(self.sigma, difference=True)
                 if math.isfinite(self.sigma) else None,
@@ -289,8 +301,9 @@ def robust_covariance(jac: np.ndarray, r: np.ndarray, sizes: Sequence[int]) -> n
 
 
 def _best_start(problem: _Problem, lower: np.ndarray, upper: np.ndarray) -> str:
-    """The start of the fit: the given parameters, or the best of the points half a
-    ``typical`` away along each parameter when one of them fits better.
+    """The start of the fit: the given parameters, or the best of the points
+    ``START_OFFSET`` of a ``typical`` away along each parameter (held within the parameter
+    table's bounds) when it fits better by more than a factor of ``1 / START_GAIN``.
 
     Why: the pump and valve models have transients whose outcome switches with small
     parameter changes: at a spool opening the closed post-compensator lets the LS line
@@ -305,18 +318,38 @@ def _best_start(problem: _Problem, lower: np.ndarray, upper: np.ndarray) -> str:
     """
     assert problem.current is not None
     z0 = problem.current[0]
-    best, label = problem.current, ""
-    for i, name in enumerate(problem.names):
+    best, moved = problem.current, None
+    for i in range(len(problem.names)):
         for sign in (-1.0, 1.0):
             z = z0.copy()
             z[i] = float(np.clip(z0[i] + sign * START_OFFSET, lower[i], upper[i]))
             r, run = problem.evaluate(z)
             if float(r @ r) < START_GAIN * float(best[1] @ best[1]):
-                best, label = (z, r, run), f"{name} {'+-'[sign < 0]}{START_OFFSET:g} typical"
+                best, moved = (z, r, run), (i, sign)
     problem.current = best
-    return (f"fit started from the given parameters with {label} (it fitted better than "
-            "the given values by more than a factor of "
-            f"{1 / START_GAIN:g})") if label else ""
+    if moved is None:
+        return ""
+    i, sign = moved
+    return _start_note(problem.names[i], z0[i] * problem.typical[i],
+                       best[0][i] * problem.typical[i], sign)
+
+
+def _start_note(name: str, given: float, start: float, sign: float) -> str:
+    """What :func:`_best_start` did, in the parameter's display unit: ``meter_in.area_scale
+    started at 0.95, not at the given 1 (1 - 0.5 x its typical size 0.1, ...)``."""
+    spec = REPLAY_PARAMETERS[name]
+    unit = "" if spec.unit == "1" else f" {spec.unit}"
+
+    def shown(v: float, difference: bool = False) -> str:
+        return f"{edge_value(v, spec.unit, difference):.4g}{unit}"
+
+    shift = f"{shown(given)} {'+-'[sign < 0]} {START_OFFSET:g} x its typical size " \
+            f"{shown(spec.typical, difference=True)}"
+    if not math.isclose(start, given + sign * START_OFFSET * spec.typical):
+        shift += ", held at the bound of the parameter table"
+    return (f"{name} started at {shown(start)}, not at the given {shown(given)} ({shift}): "
+            "that point, one of those tried around the given values before the search, "
+            f"fitted more than {1 / START_GAIN:g} times better (sum of squared NRMSE)")
 
 
 def calibrate(log: FieldLog, names: Sequence[str], *, pump: PumpParams | None = None,
@@ -334,13 +367,14 @@ def calibrate(log: FieldLog, names: Sequence[str], *, pump: PumpParams | None = 
                                           functions=inputs.functions)
     problem = _Problem(log, model, inputs, names, max_replays)
     specs = [REPLAY_PARAMETERS[n] for n in names]
-    z0 = np.array([model.nominal[n] for n in names]) / problem.typical
+    given = np.array([model.nominal[n] for n in names])
+    z0 = given / problem.typical
     lower = np.array([p.lower for p in specs]) / problem.typical
     upper = np.array([p.upper for p in specs]) / problem.typical
     r0, run0 = problem.evaluate(z0)
     problem.current = (z0, r0, run0)
     notes = list(inputs.notes)
-    status, jac = _search(problem, lower, upper, notes)
+    status, jac, z_start = _search(problem, lower, upper, notes)
     z, r, run = problem.current
     m = r.size
     if jac is not None:
@@ -350,9 +384,13 @@ def calibrate(log: FieldLog, names: Sequence[str], *, pump: PumpParams | None = 
     sigma_z = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(sigma_z, sigma_z)
-    estimates = {p.name: Estimate(p.name, model.nominal[p.name], float(zi * t), float(sz * t),
-                                  p.unit)
-                 for p, zi, t, sz in zip(specs, z, problem.typical, sigma_z, strict=True)}
+    # the given values exactly where the search started from them (z0 * typical may differ
+    # in the last bit)
+    start = np.where(z_start == z0, given, z_start * problem.typical)
+    estimates = {p.name: Estimate(p.name, float(s0), float(zi * t), float(sz * t), p.unit,
+                                  given=float(g))
+                 for p, s0, zi, t, sz, g in zip(specs, start, z, problem.typical, sigma_z, given,
+                                                strict=True)}
     at_bound = [p.name for p, zi, lo, hi in zip(specs, z, lower, upper, strict=True)
                 if np.isclose(zi, lo) or np.isclose(zi, hi)]
     if at_bound:
@@ -372,12 +410,14 @@ def calibrate(log: FieldLog, names: Sequence[str], *, pump: PumpParams | None = 
 
 
 def _search(problem: _Problem, lower: np.ndarray, upper: np.ndarray,
-            notes: list[str]) -> tuple[str, np.ndarray | None]:
+            notes: list[str]) -> tuple[str, np.ndarray | None, np.ndarray]:
     """The start probes and the least-squares search from ``problem.current`` (left at
-    the estimate); returns the status and the Jacobian at the estimate (None if there is
-    none). Notes go to ``notes``."""
+    the estimate); returns the status, the Jacobian at the estimate (None if there is
+    none) and where the search started (scaled). Notes go to ``notes``."""
+    z_start = problem.current[0].copy()
     try:
         start_note = _best_start(problem, lower, upper)
+        z_start = problem.current[0].copy()
         if start_note:
             notes.append(start_note)
         sol = least_squares(problem.residuals, problem.current[0],
@@ -395,9 +435,9 @@ def _search(problem: _Problem, lower: np.ndarray, upper: np.ndarray,
                      "optimum")
     z = problem.current[0]
     if problem.last_jacobian is not None and np.array_equal(problem.last_jacobian[0], z):
-        return status, problem.last_jacobian[1]
+        return status, problem.last_jacobian[1], z_start
     notes.append("no standard deviation: no Jacobian was taken at the estimate")
-    return status, None
+    return status, None, z_start
 
 
 # ============================================================================================

@@ -180,7 +180,12 @@ def test_json_output_has_estimates_sigmas_and_figures(log, capsys, tmp_path):
                  str(pump), "--json", "--max-replays", "12"]) == 0
     data = json.loads(capsys.readouterr().out)
     p = data["parameters"]["meter_in.area_scale"]
-    assert p["start"] == 1.0 and p["estimate"] == pytest.approx(0.9, rel=0.01)
+    assert p["given"] == 1.0 and p["estimate"] == pytest.approx(0.9, rel=0.01)
+    # the fit starts at the probe 1 - 0.5 x 0.1 (its typical size), which fits better; the
+    # start said 1 (the given value) until the audit
+    assert p["start"] == pytest.approx(0.95, abs=1e-12)
+    assert any(n.startswith("meter_in.area_scale started at 0.95, not at the given 1 (1 - 0.5 "
+                            "x its typical size 0.1)") for n in data["notes"])
     assert p["sigma"] > 0
     assert set(data["nrmse_pct"]["before"]) == {"swash", "p_pump"}
 
@@ -400,3 +405,69 @@ def test_calibrate_o_with_a_scenarios_overrides_writes_them(tmp_path, monkeypatc
     written = load_pump(out).source
     assert written["fc.preload_shift"] == pytest.approx(-0.33e-3, rel=1e-12)
     assert written["pump.leak_diameter"] == pytest.approx(0.75e-3, rel=1e-5)
+
+
+class StartProbes:
+    """What cal._best_start sees of a fit: a sum of squares over the scaled values."""
+
+    def __init__(self, names, given, cost):
+        self.names = names
+        self.typical = np.array([REPLAY_PARAMETERS[n].typical for n in names])
+        self.cost = cost
+        z0 = np.array(given) / self.typical
+        self.current = (z0, *self.evaluate(z0))
+
+    def evaluate(self, z):
+        return np.array([np.sqrt(self.cost(z))]), None
+
+
+def _bounds(names):
+    specs = [REPLAY_PARAMETERS[n] for n in names]
+    typical = np.array([p.typical for p in specs])
+    lower, upper = (np.array([getattr(p, side) for p in specs]) for side in ("lower", "upper"))
+    return lower / typical, upper / typical
+
+
+def test_the_start_note_says_where_the_fit_started_and_why():
+    """Audit: "fit started from the given parameters with meter_in.area_scale -0.5 typical"
+    while the table's start column said 1. The start probe is the given 1 minus half its
+    typical size 0.1: 0.95."""
+    names = ["meter_in.area_scale"]
+    probes = StartProbes(names, [1.0], lambda z: float((z[0] - 9.5) ** 2) + 0.01)
+    note = cal._best_start(probes, *_bounds(names))
+    assert probes.current[0] == pytest.approx([9.5])
+    assert note == ("meter_in.area_scale started at 0.95, not at the given 1 (1 - 0.5 x its "
+                    "typical size 0.1): that point, one of those tried around the given values "
+                    "before the search, fitted more than 2 times better (sum of squared NRMSE)")
+
+
+def test_the_start_note_says_when_a_probe_was_held_at_a_bound():
+    names = ["pump.leak_diameter"]  # lower bound 0 mm, typical 0.1 mm
+    probes = StartProbes(names, [0.02e-3], lambda z: float(z[0] ** 2) + 1e-6)
+    note = cal._best_start(probes, *_bounds(names))
+    assert probes.current[0] == pytest.approx([0.0])
+    assert note.startswith("pump.leak_diameter started at 0 mm, not at the given 0.02 mm "
+                           "(0.02 mm - 0.5 x its typical size 0.1 mm, held at the bound of the "
+                           "parameter table): ")
+
+
+def test_the_tables_start_column_is_where_the_fit_started(tmp_path, counting_model, capsys,
+                                                          monkeypatch):
+    """The estimate's start is the probe the fit started from, the given value beside it."""
+    from twin.commands.calibrate import _print_text  # noqa: PLC0415
+
+    def start_at_a_probe(problem, lower, upper):  # what _best_start does when a probe wins
+        z = problem.current[0] + 0.5
+        problem.current = (z, *problem.evaluate(z))
+        return "moved"
+
+    monkeypatch.setattr(cal, "_best_start", start_at_a_probe)
+    log = read_field_log(short_log(tmp_path))
+    result = cal.calibrate(log, ["pump.leak_diameter"], model=counting_model, max_replays=2)
+    est = result.estimates["pump.leak_diameter"]
+    assert (est.given, est.start) == (pytest.approx(0.7e-3), pytest.approx(0.75e-3))
+    assert est.to_json()["given"] == pytest.approx(0.7) and "moved" in result.notes
+    _print_text(result)
+    row = next(line for line in capsys.readouterr().out.splitlines()
+               if line.startswith("pump.leak_diameter"))
+    assert row.split()[1] == "0.75"
