@@ -11,6 +11,7 @@ the folder are untouched.
 
 from __future__ import annotations
 
+import contextlib
 import os
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
@@ -54,7 +55,7 @@ def write_report_files(out: Path, writers: Mapping[str, Callable[[Path], object]
     anything is drawn and again (a file that appeared meanwhile) at the rename."""
     finals = [out / name for name in writers]
     check_report_dir(out, finals, field=field, force=force, expected=expected)
-    made = [] if out.exists() else [out]  # its parent exists (check_report_dir)
+    made = None if out.exists() else out  # its parent exists (check_report_dir)
     parts: list[Path] = []
     placed: list[Path] = []
     try:
@@ -86,15 +87,14 @@ def _rename(part: Path, final: Path, *, force: bool, field: str, expected: str) 
                              field=field) from None
 
 
-def _remove(files: Sequence[Path], folders: Sequence[Path]) -> None:
-    """Undo a failed report: its files, then the folder it made (if empty)."""
+def _remove(files: Sequence[Path], made: Path | None) -> None:
+    """Undo a failed report: its files, then the folder it made (None: it made none), if
+    that is empty."""
     for path in files:
         path.unlink(missing_ok=True)
-    for folder in folders:
-        try:
-            folder.rmdir()
-        except OSError:  # not empty (someone else wrote there) or already gone
-            break
+    if made is not None:
+        with contextlib.suppress(OSError):  # not empty (someone else wrote there), or gone
+            made.rmdir()
 
 
 def fmt_figure(value: object) -> str:
