@@ -197,7 +197,8 @@ def test_demo_fall_that_would_never_end_is_refused(tmp_path, capsys, monkeypatch
 
 @pytest.mark.parametrize("flags", [["--duration", "2"], ["--dt", "0.002"], ["--method", "rk4"],
                                    ["--force"], ["--duration", "0"], ["--dt", "0"],
-                                   ["--duration", "-0"]])
+                                   ["--duration", "-0"], ["--duration-s", "2"],
+                                   ["--dt-s", "0.002"]])
 def test_a_demo_fall_option_without_demo_fall_is_one_line(capsys, flags):
     """twin machine --duration 2 printed the facts, the option ignored."""
     assert main(["machine", *flags]) == 2
