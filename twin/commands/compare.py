@@ -8,8 +8,8 @@ grid and compared channel by channel (:mod:`twin.analysis.compare`). ``--json`` 
 the figures as one JSON object (keys with units); ``--report DIR`` writes an HTML page
 and one PNG per channel; ``--fail-above CH=VALUE`` (repeatable) exits 1 when the NRMSE
 (%) of channel CH exceeds VALUE (``CH.KEY=VALUE`` for another figure, e.g.
-``p_pump.rmse_bar=3`` or ``cycle.cycle_time_s=0.5``). User errors exit 2. A twin run log
-as MEASURED with a field log as RUN (swapped arguments) gets one warning line on stderr
+``p_pump.rmse_bar=3`` or ``cycle.active_span_p_ls_s=0.5``). User errors exit 2. A twin run
+log as MEASURED with a field log as RUN (swapped arguments) gets one warning line on stderr
 once compared (a user error instead is its one line alone).
 """
 
@@ -23,6 +23,7 @@ from typing import Any
 
 from twin.commands import jsonout
 from twin.errors import TwinInputError
+from twin.outputs import folder_name
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 
@@ -35,7 +36,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                              "CH=/topic/field pairs a channel with another run-log field")
     parser.add_argument("--mapping", metavar="MAP.toml",
                         help="column mapping for a MEASURED CSV from another logger")
-    parser.add_argument("--report", metavar="DIR", help="write index.html and PNGs here")
+    parser.add_argument("--report", type=folder_name, metavar="DIR",
+                        help="write index.html and PNGs here")
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
     parser.add_argument("--fail-above", action="append", default=[], metavar="CH=VALUE",
                         help="exit 1 if NRMSE %% of CH (or CH.KEY) exceeds VALUE")
