@@ -6,6 +6,13 @@ import signal
 
 import pytest
 
+# A shell that starts pytest as a background job without job control (``pytest &`` in a
+# script) makes it ignore SIGINT, and Python then keeps SIG_IGN instead of installing its
+# KeyboardInterrupt handler: the tests of Ctrl-C handling would test nothing. They run as
+# under a terminal whatever started them.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
 
 @pytest.fixture
 def ctrl_c_inside_the_model_build(monkeypatch):
