@@ -189,7 +189,7 @@ class TrackingOperator:
         self.rate_gains = None if rate_gains is None else [float(g) for g in rate_gains]
         self._area_head, self._area_rod = self.area_head.tolist(), self.area_rod.tolist()
         #: the largest |stroke fraction| of each lever: the pilot limit or the flow gain's
-        self._lever_limits = [min(g.max_fraction, self.max_fraction) for g in self.gains]
+        self.lever_limits = [min(g.max_fraction, self.max_fraction) for g in self.gains]
         # a plan that gives float lists itself (twin.cosim.TipPlan: lists, speeds) saves
         # the arrays and their conversion back at every step; any other plan is converted
         self._plan_lists = getattr(plan, "lists", None) or self._lists_of_plan
@@ -242,7 +242,7 @@ class TrackingOperator:
             # np.clip(a, lo, hi) is min(max(a, lo), hi), NaN passed on as by max(nan, lo)
             i1 = min(max(i0 + e * dt, -lim), lim)
             stroke = self._stroke(i, v + ki * i1)
-            if abs(stroke) >= self._lever_limits[i] and e * stroke > 0.0:
+            if abs(stroke) >= self.lever_limits[i] and e * stroke > 0.0:
                 i1 = i0
                 stroke = self._stroke(i, v + ki * i1)
             out.append(stroke)
@@ -288,18 +288,18 @@ def plan_excesses(op: TrackingOperator, t_start_s: float, t_end_s: float,
     times = np.arange(t_start_s, t_end_s + 0.5 * step_s, step_s)
     speeds = np.array([np.asarray(op.plan(float(t))[1], float) for t in times])
     flows = np.abs(np.where(speeds >= 0, speeds * op.area_head, -speeds * op.area_rod))
-    reach = np.array([g.flow_at(lim) for g, lim in zip(op.gains, op._lever_limits,
-                                                       strict=True)])
     out = []
     for i, name in enumerate(op.functions):
-        out += _stretches(name, times, flows[:, i], np.full(len(times), reach[i]))
+        reach = op.gains[i].flow_at(op.lever_limits[i])
+        out += _stretches(name, times, flows[:, i], reach)
     if pump_flow_m3_s is not None:
-        out += _stretches("pump", times, flows.sum(axis=1), np.full(len(times), pump_flow_m3_s))
+        out += _stretches("pump", times, flows.sum(axis=1), pump_flow_m3_s)
     return sorted(out, key=lambda e: e.t_start_s)
 
 
-def _stretches(name: str, times: np.ndarray, asked: np.ndarray, reach: np.ndarray
+def _stretches(name: str, times: np.ndarray, asked: np.ndarray, reach: float
                ) -> list[PlanExcess]:
+    """The stretches of ``times`` where ``asked`` exceeds ``reach`` (m³/s)."""
     over = asked > reach
     out = []
     k = 0
@@ -312,6 +312,6 @@ def _stretches(name: str, times: np.ndarray, asked: np.ndarray, reach: np.ndarra
             j += 1
         peak = k + int(np.argmax(asked[k:j + 1]))
         out.append(PlanExcess(name, float(times[k]), float(times[j]), float(times[peak]),
-                              float(asked[peak]), float(reach[peak])))
+                              float(asked[peak]), float(reach)))
         k = j + 1
     return out
