@@ -118,7 +118,6 @@ def execute(args: argparse.Namespace) -> int:
         print(jsonout.dumps(figures))
     else:
         _print_summary(_title(sc.meta.name or path.name, args.set), figures, log)
-        _print_excesses(figures["plan_excess"])
     return 0 if summary.status == "complete" else 130
 
 
@@ -320,5 +319,6 @@ def _print_summary(name: str, figures: dict, log: Path | None) -> None:
         print("  losses by component:")
         for k, v in sorted(losses.items(), key=lambda kv: -kv[1]):
             print(f"    {k:<38} {v:.2f} kJ")
+    _print_excesses(figures.get("plan_excess", []))
     if log is not None:
         print(f"  log: {log}")
