@@ -66,7 +66,11 @@ from twin.motion.operator import (
     ValveTableOperator,
     plan_excesses,
 )
-from twin.motion.trajectory import QuinticTrajectory
+from twin.motion.trajectory import (
+    QuinticTrajectory,
+    TipSpaceTrajectory,
+    heuristic_via_velocities,
+)
 from twin.params import parse_overrides
 from twin.results import machine_moving
 from twin.scenario import (
@@ -675,18 +679,30 @@ class TipPlan:
     """A quintic in bucket-tip space (x, z, bucket angle; eqs. 4.8-4.11), mapped to cylinder
     lengths through the machine's inverse kinematics at ``TIP_PLAN_RATE_HZ`` and joined by a
     cubic spline (C2), so the tip follows the tip-space quintic between via points and each
-    macro step costs a spline evaluation, not an IK solve. ``tip(t)`` gives the planned tip."""
+    macro step costs a spline evaluation, not an IK solve. ``tip(t)`` gives the planned tip.
 
-    def __init__(self, machine: Machine, tip: QuinticTrajectory, file: str | None) -> None:
+    ``cylinder_segments``: the indices k of the segments (via point k to k + 1) that are
+    quintics in cylinder space instead, through the IK of their end points
+    (:func:`cylinder_segments_trajectory`). A tip-space segment moves the tip on the
+    quintic's curve, but the bucket pin then swings round the tip as the bucket turns, and
+    the cylinders can reverse inside the segment and ask more oil than a straight
+    cylinder-space move between the same poses."""
+
+    def __init__(self, machine: Machine, tip: QuinticTrajectory, file: str | None,
+                 cylinder_segments: Sequence[int] = ()) -> None:
         from scipy.interpolate import CubicSpline  # noqa: PLC0415
         n = max(2, int(math.ceil((tip.t_end - tip.t_start) * TIP_PLAN_RATE_HZ)) + 1)
         ts = np.linspace(tip.t_start, tip.t_end, n)
-        lengths = np.array([tip_to_cylinders(machine, *tip.evaluate(t)[0], file,
-                                             f"operator (tip path at t = {t:.2f} s)")
-                            for t in ts])
         self.tip = tip
         self.t0, self.t1 = tip.t_start, tip.t_end
+        self.machine = machine
+        self.cylinder_segments = frozenset(int(k) for k in cylinder_segments)
+        self.cylinders = (cylinder_segments_trajectory(machine, tip, self.cylinder_segments,
+                                                       file)
+                          if self.cylinder_segments else None)
+        lengths = np.array([self._lengths_at(t, file) for t in ts])
         spline = CubicSpline(ts, lengths, axis=0, bc_type="clamped")
+        self._tip_of_cylinders: Any = None  # built on the first tip_reference that needs it
         # the pieces' polynomial coefficients, evaluated by hand every macro step (scipy's
         # PPoly call costs ~7 us of argument handling per evaluation), in Python floats:
         # per piece, per cylinder (c3, c2, c1, c0). The same operations as numpy's on the
@@ -719,9 +735,79 @@ class TipPlan:
             return [(3.0 * c3 * h + 2.0 * c2) * h + c1 for c3, c2, c1, _ in piece]
         return [0.0] * len(piece)
 
+    def segment(self, t: float) -> int:
+        """Index k of the segment (via point k to k + 1) that holds ``t`` (clamped)."""
+        times = self.tip._t_list
+        return min(max(bisect.bisect_right(times, t) - 1, 0), len(times) - 2)
+
+    def in_cylinder_space(self, t: float) -> bool:
+        """Whether the plan at ``t`` is a cylinder-space quintic."""
+        return self.segment(t) in self.cylinder_segments
+
+    def _lengths_at(self, t: float, file: str | None) -> np.ndarray:
+        if self.cylinders is not None and self.in_cylinder_space(t):
+            lengths = self.cylinders.evaluate(t)[0]
+            # between two reachable via points a cylinder quintic may still overshoot a stroke
+            _check_strokes(self.machine, lengths, file,
+                           f"operator (cylinder path at t = {t:.2f} s)")
+            return lengths
+        return tip_to_cylinders(self.machine, *self.tip.evaluate(t)[0], file,
+                                f"operator (tip path at t = {t:.2f} s)")
+
     def tip_reference(self, t: float) -> np.ndarray:
-        """Planned (x, z, bucket angle) at t."""
-        return self.tip.evaluate(min(max(t, self.t0), self.t1))[0]
+        """Planned (x, z, bucket angle) at t: the tip quintic, or in a cylinder-space
+        segment the tip where the planned cylinder lengths put it (forward kinematics at
+        ``TIP_PLAN_RATE_HZ``, joined by a cubic spline: built on the first call, ~9 ms per
+        sample)."""
+        tc = min(max(t, self.t0), self.t1)
+        if self.cylinders is None or not self.in_cylinder_space(tc):
+            return self.tip.evaluate(tc)[0]
+        if self._tip_of_cylinders is None:
+            self._tip_of_cylinders = self._tip_splines()
+        return self._tip_of_cylinders[self.segment(tc)](tc)
+
+    def _tip_splines(self) -> dict[int, Any]:
+        from scipy.interpolate import CubicSpline  # noqa: PLC0415
+        times = self.tip.times
+        out = {}
+        for k in sorted(self.cylinder_segments):
+            n = max(2, int(math.ceil((times[k + 1] - times[k]) * TIP_PLAN_RATE_HZ)) + 1)
+            ts = np.linspace(times[k], times[k + 1], n)
+            tips = []
+            for t in ts:
+                q = self.machine.joint_angles_from_cylinders(self.cylinders.evaluate(t)[0])
+                pose = self.machine.tip_pose(q)
+                tips.append([pose.position[0], pose.position[2], pose.bucket_angle])
+            # the angle unwrapped from the tip quintic's at the segment's start (both rad)
+            tips_a = np.array(tips)
+            tips_a[:, 2] = np.unwrap(tips_a[:, 2])
+            tips_a[:, 2] += 2 * np.pi * np.round((self.tip.points[k, 2] - tips_a[0, 2])
+                                                 / (2 * np.pi))
+            out[k] = CubicSpline(ts, tips_a, axis=0)
+        return out
+
+
+def cylinder_segments_trajectory(machine: Machine, tip: QuinticTrajectory,
+                                 segments: frozenset[int], file: str | None
+                                 ) -> QuinticTrajectory:
+    """Cylinder-length quintics (eq. 4.8, m) through the IK of the tip via points, for the
+    segments ``segments`` of ``tip``. Where such a segment meets a tip-space one, its end
+    takes the tip quintic's cylinder speed and acceleration there (chain rule through the
+    IK, :class:`twin.motion.trajectory.TipSpaceTrajectory`), so the plan stays C2; between
+    two cylinder-space segments the via speed follows the usual heuristic (zero where the
+    cylinder reverses, else the mean slope; Biagiotti & Melchiorri 2008, ch. 4), with zero
+    acceleration; the path's ends are at rest."""
+    times, pts = tip.times, tip.points
+    lengths = np.array([tip_to_cylinders(machine, *row, file, f"operator.via[{i + 1}]")
+                        for i, row in enumerate(pts)])
+    speeds = heuristic_via_velocities(times, lengths)
+    accels = np.zeros_like(lengths)
+    mapped = TipSpaceTrajectory(tip, lambda x, z, a: tip_to_cylinders(
+        machine, x, z, a, file, "operator (tip path near a via point)"))
+    for k in range(1, len(times) - 1):
+        if (k - 1 in segments) != (k in segments):  # a tip-space segment on one side
+            _, speeds[k], accels[k] = mapped.evaluate(float(times[k]))
+    return QuinticTrajectory(times, lengths, velocities=speeds, accelerations=accels)
 
 
 def tip_space_plan(machine: Machine, op: Any, file: str | None) -> TipPlan:
@@ -729,7 +815,9 @@ def tip_space_plan(machine: Machine, op: Any, file: str | None) -> TipPlan:
     pts = np.array([[v.x_m, v.z_m, v.bucket_angle_deg * DEG] for v in op.via])
     for i, row in enumerate(pts):  # every via point must be reachable: say which one is not
         tip_to_cylinders(machine, *row, file, f"operator.via[{i + 1}]")
-    return TipPlan(machine, QuinticTrajectory(times, pts), file)
+    # via point k + 1's `interpolate` says how segment k (from via point k) is planned
+    cylinder_segments = [k for k, v in enumerate(op.via[1:]) if v.interpolate == "cylinder"]
+    return TipPlan(machine, QuinticTrajectory(times, pts), file, cylinder_segments)
 
 
 def tip_to_cylinders(machine: Machine, x: float, z: float, bucket_angle: float,

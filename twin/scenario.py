@@ -171,6 +171,10 @@ class ViaPoint(_Strict):
     bucket_mm: Annotated[float, Field(gt=0)] | None = None
     # one turn either way, as the initial swing
     swing_deg: Annotated[float, Field(ge=-360, le=360)] | None = None
+    # tip space only: how the segment from the previous via point to this one is planned,
+    # a quintic of the tip (x, z, bucket angle; default) or of the cylinder lengths through
+    # the inverse kinematics of its two ends (twin.cosim.TipPlan)
+    interpolate: Literal["tip", "cylinder"] | None = None
 
 
 #: operator fields only a trajectory operator reads
@@ -209,6 +213,7 @@ class OperatorSpec(_Strict):
             missing = [k for k in needed if getattr(via, k) is None]
             if missing:
                 raise ValueError(f"via point {i + 1} lacks {', '.join(missing)}")
+        self._interpolation_consistent()
         swung = [v.swing_deg is not None for v in self.via]
         if any(swung) and not all(swung):
             raise ValueError(f"via point {swung.index(False) + 1} lacks swing_deg "
@@ -217,6 +222,15 @@ class OperatorSpec(_Strict):
         if any(b <= a for a, b in zip(times, times[1:], strict=False)):
             raise ValueError("via point times t_s must increase")
         return self
+
+    def _interpolation_consistent(self) -> None:
+        given = [i for i, v in enumerate(self.via) if v.interpolate is not None]
+        if given and self.space != "tip":
+            raise ValueError(f"via point {given[0] + 1} has interpolate: only for space = "
+                             "\"tip\" (a joint or cylinder path is a quintic in its own space)")
+        if given and given[0] == 0:
+            raise ValueError("via point 1 has interpolate: it starts the path; interpolate "
+                             "says how the segment that ends at a via point is planned")
 
     def _valve_table_consistent(self) -> OperatorSpec:
         if not self.valve:
