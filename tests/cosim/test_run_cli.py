@@ -23,10 +23,8 @@ def test_run_writes_a_log_and_a_json_summary(tmp_path, capsys):
                 "loop_residual_max_m", "energy_balance_rel_error", "realtime_factor"):
         assert key in fig
     assert fig["status"] == "complete"
-    # the bundled dump asks the pump 175 l/min of its 126 at 1500 r/min (12.6-14.1 s)
-    pump = [e for e in fig["plan_excess"] if e["function"] == "pump"]
-    assert len(pump) == 1 and pump[0]["reach_lpm"] == pytest.approx(84 * 1500 / 1000)
-    assert 12.0 < pump[0]["t_peak_s"] < 14.5 and pump[0]["asked_lpm"] > 150
+    # the bundled plan asks no section and not the pump more than they give
+    assert fig["plan_excess"] == []
     from twin.io.reader import RunLog
     log = RunLog.open(out)
     assert log.complete
@@ -34,6 +32,20 @@ def test_run_writes_a_log_and_a_json_summary(tmp_path, capsys):
     assert unit == "Pa" and len(t) == 301  # 1 kHz log over 0.3 s, t = 0 included
     assert "scenario.toml" in log.attachments
     assert not list(tmp_path.glob("*.part"))
+
+
+def test_the_plan_check_names_where_a_tip_space_lift_and_dump_asks_too_much(tmp_path, capsys):
+    """The bundled clay dig planned as a tip-space quintic throughout: turning the bucket
+    through 150 deg while the tip rises, the arm reverses inside the lift-to-dump segment
+    and the plan asks the pump 175 l/min of its 126 at 1500 r/min (12.6-14.1 s)."""
+    tip_only = tmp_path / "tip-only.toml"
+    tip_only.write_text(DIG.read_text().replace('interpolate = "cylinder"\n', ""))
+    assert main(["run", str(tip_only), "-o", str(tmp_path / "r.mcap"), "--duration-s",
+                 "0.05", "--json"]) == 0
+    fig = json.loads(capsys.readouterr().out)
+    pump = [e for e in fig["plan_excess"] if e["function"] == "pump"]
+    assert len(pump) == 1 and pump[0]["reach_lpm"] == pytest.approx(84 * 1500 / 1000)
+    assert 12.0 < pump[0]["t_peak_s"] < 14.5 and pump[0]["asked_lpm"] > 150
 
 
 def _bad(tmp_path, text_from, old, new):
