@@ -757,8 +757,7 @@ class TipPlan:
     def tip_reference(self, t: float) -> np.ndarray:
         """Planned (x, z, bucket angle) at t: the tip quintic, or in a cylinder-space
         segment the tip where the planned cylinder lengths put it (forward kinematics at
-        ``TIP_PLAN_RATE_HZ``, joined by a cubic spline: built on the first call, ~9 ms per
-        sample)."""
+        ``TIP_PLAN_RATE_HZ``, joined by a cubic spline, built on the first call)."""
         tc = min(max(t, self.t0), self.t1)
         if self.cylinders is None or not self.in_cylinder_space(tc):
             return self.tip.evaluate(tc)[0]
@@ -773,9 +772,10 @@ class TipPlan:
         for k in sorted(self.cylinder_segments):
             n = max(2, int(math.ceil((times[k + 1] - times[k]) * TIP_PLAN_RATE_HZ)) + 1)
             ts = np.linspace(times[k], times[k + 1], n)
-            tips = []
-            for t in ts:
-                q = self.machine.joint_angles_from_cylinders(self.cylinders.evaluate(t)[0])
+            tips, q = [], None
+            for t in ts:  # each pose continued from the one before: 1-2 cm of stroke apart
+                q = self.machine.joint_angles_from_cylinders(self.cylinders.evaluate(t)[0],
+                                                             start=q)
                 pose = self.machine.tip_pose(q)
                 tips.append([pose.position[0], pose.position[2], pose.bucket_angle])
             # the angle unwrapped from the tip quintic's at the segment's start (both rad)
@@ -1154,6 +1154,8 @@ class _Stats:
         self.fill_max_m3 = 0.0
         self.fill_max_kg = 0.0
         self.n = 0
+        self.tip_plan = tip_plan_of(model.operator)
+        self.tip_sq_sum, self.tip_n, self.tip_max = 0.0, 0, 0.0
 
     def update(self, model: TwinModel, s: TwinState) -> None:
         y = s.y
@@ -1178,6 +1180,17 @@ class _Stats:
             res = model.machine.loop_residual(s.mech.q)
             if res > self.loop_max:
                 self.loop_max = res
+            if self.tip_plan is not None:  # the tip error at 100 Hz (a 1 ms step)
+                self._tip_error(model, s)
+
+    def _tip_error(self, model: TwinModel, s: TwinState) -> None:
+        """The distance (m) in the working plane between the tip and where the plan puts it."""
+        pose = model.machine.tip_pose(s.mech.q)
+        ref = self.tip_plan.tip_reference(s.t)
+        err = math.hypot(pose.reach - float(ref[0]), float(pose.position[2]) - float(ref[1]))
+        self.tip_sq_sum += err * err
+        self.tip_n += 1
+        self.tip_max = max(self.tip_max, err)
 
     def finish(self, model: TwinModel, s: TwinState, wall: float, status: str) -> RunSummary:
         m = model.machine
@@ -1209,11 +1222,22 @@ class _Stats:
             "realtime_factor": s.t / wall if wall > 0 else float("inf"),
         }
         figures |= {f"p_peak_{k.replace('.', '_')}_bar": v / 1e5 for k, v in self.peaks.items()}
+        if self.tip_plan is not None and self.tip_n:
+            figures["tip_error_rms_m"] = math.sqrt(self.tip_sq_sum / self.tip_n)
+            figures["tip_error_max_m"] = self.tip_max
         fill = s.contact.fill if s.contact is not None else None
         dumped, dumped_kg = (fill.dumped, fill.dumped_mass) if fill else (0.0, 0.0)
         figures |= {"bucket_dumped_m3": dumped, "bucket_dumped_kg": dumped_kg}
         figures |= fuel_figures(model.fuel, e.fuel, e.shaft, s.t, cycle, dumped, dumped_kg)
         return RunSummary(figures, groups, status)
+
+
+def tip_plan_of(operator: Any) -> TipPlan | None:
+    """The tip-space plan a tracking operator follows (also under a swing drive's
+    :class:`SwingPlan`), or None: valve tables, joint- and cylinder-space plans."""
+    plan = getattr(operator, "plan", None)
+    plan = getattr(plan, "cylinders", plan) if isinstance(plan, SwingPlan) else plan
+    return plan if isinstance(plan, TipPlan) else None
 
 
 def fuel_figures(fuel: pm.FuelParams, e_fuel: float, e_shaft: float, t_end: float,

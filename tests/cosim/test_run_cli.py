@@ -25,6 +25,8 @@ def test_run_writes_a_log_and_a_json_summary(tmp_path, capsys):
     assert fig["status"] == "complete"
     # the bundled plan asks no section and not the pump more than they give
     assert fig["plan_excess"] == []
+    # a tip-space plan: the summary says how far the tip is from it (0.3 s: starting)
+    assert 0.0 < fig["tip_error_rms_m"] <= fig["tip_error_max_m"] < 0.1
     from twin.io.reader import RunLog
     log = RunLog.open(out)
     assert log.complete
@@ -481,6 +483,15 @@ def test_a_run_removes_the_temporary_log_of_a_killed_run(tmp_path):
     out = tmp_path / "run.mcap"
     assert main(["run", str(TABLE), "-o", str(out), "--duration-s", "0.01", "--quiet"]) == 0
     assert not killed.exists() and live.exists() and _status(out) == "complete"
+
+
+def test_the_text_summary_gives_the_tip_error_of_a_tip_space_plan_only(capsys):
+    assert main(["run", str(DIG), "--no-log", "--duration-s", "0.05", "--quiet"]) == 0
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if "tip error" in ln]
+    assert len(lines) == 2 and "(RMS)" in lines[0] and "(max)" in lines[1]
+    assert all(ln.endswith(" cm") and float(ln.split()[-2]) >= 0 for ln in lines)
+    assert main(["run", str(TABLE), "--no-log", "--duration-s", "0.05", "--quiet"]) == 0
+    assert "tip error" not in capsys.readouterr().out  # valve tables have no planned tip
 
 
 def test_the_summary_title_names_the_overrides(tmp_path, capsys):

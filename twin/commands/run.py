@@ -49,6 +49,10 @@ def _millilitres(litres: float) -> str:
     return f"{litres * 1e3:.4g} ml"
 
 
+def _centimetres(metres: float) -> str:
+    return f"{metres * 100:.1f} cm"
+
+
 #: summary lines: (key, label, format string or function)
 _LINES = (
     ("cycle_time_s", "cycle time", "{:.2f} s"),
@@ -69,6 +73,8 @@ _LINES = (
     ("p_peak_bar", "peak pressure", "{:.0f} bar"),
     ("fc_dp_mean_bar", "mean flow-compensator dp while moving", "{:.1f} bar"),
     ("loop_residual_max_m", "bucket loop residual (max)", "{:.1e} m"),
+    ("tip_error_rms_m", "tip error against the plan (RMS)", _centimetres),
+    ("tip_error_max_m", "tip error against the plan (max)", _centimetres),
     ("realtime_factor", "real-time factor", "{:.1f}x"),
 )
 

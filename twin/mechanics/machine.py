@@ -521,16 +521,19 @@ class Machine:
             v1[cols] += min_norm_correction(jac[:, cols], jac @ v1)
         return MechState(q1, v1, t)
 
-    def joint_angles_from_cylinders(self, lengths: ArrayLike, swing: float = 0.0) -> np.ndarray:
+    def joint_angles_from_cylinders(self, lengths: ArrayLike, swing: float = 0.0,
+                                    start: ArrayLike | None = None) -> np.ndarray:
         """Joint angles q (rad, loop closed) giving these cylinder lengths (m).
 
         Gauss-Newton on every joint but the swing, for the lengths and the closure
-        together, continued from the design pose in steps of at most 2 cm of cylinder
-        length so that the linkage stays on its assembly branch.
+        together, continued from the design pose (or from ``start``, a pose on the same
+        assembly branch, e.g. the previous sample of a path: a few iterations instead of
+        a continuation) in steps of at most 2 cm of cylinder length so that the linkage
+        stays on its assembly branch.
         """
         target = self._check_lengths(lengths)
         free = [i for i in range(self._model.nv) if i != self._swing_iq]
-        q = self._q_ref.copy()
+        q = self._q_ref.copy() if start is None else np.array(start, dtype=float)
         q[self._swing_iq] = swing
         start = self.cylinder_lengths(q)
         steps = max(1, math.ceil(float(np.max(np.abs(target - start))) / 0.02))
