@@ -311,6 +311,22 @@ def test_json_of_a_diverged_run_is_its_figures_so_far(tmp_path, capsys):
     assert captured.err.count("\n") == 1 and "simulation diverged" in captured.err
 
 
+def test_json_of_a_diverged_run_has_its_plan_excess(tmp_path, capsys):
+    """The diverged run's JSON had its figures but not plan_excess, which the completed
+    run's has (audit): the plan check does not depend on how far the run got."""
+    tip_only = tmp_path / "tip-only.toml"  # the plan with a pump excess (test above)
+    tip_only.write_text(DIG.read_text().replace('interpolate = "cylinder"\n', ""))
+    argv = ["run", str(tip_only), "--no-log", "--json", "--duration-s", "0.05",
+            "--set", "run.divergence_pressure_bar=25"]  # below the standby pressure
+    assert main(argv) == 3
+    fig = json.loads(capsys.readouterr().out)
+    assert fig["status"] == "diverged"
+    pump = [e for e in fig["plan_excess"] if e["function"] == "pump"]
+    assert len(pump) == 1 and pump[0]["reach_lpm"] == pytest.approx(84 * 1500 / 1000)
+    assert set(pump[0]) == {"function", "t_start_s", "t_end_s", "t_peak_s", "asked_lpm",
+                            "reach_lpm"}
+
+
 @pytest.mark.parametrize("error, status, code, says", [
     (SimulationDiverged("injected at step 150"), "diverged", 3, "simulation diverged: "),
     (KeyboardInterrupt(), "interrupted", 130, "interrupted"),

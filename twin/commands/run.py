@@ -108,12 +108,11 @@ def execute(args: argparse.Namespace) -> int:
                             overrides=overrides)
     except SimulationDiverged as exc:  # --json: the figures so far, then the stderr line
         if args.json and exc.summary is not None:
-            print(jsonout.dumps(_figures(exc.summary, exc.log)))
+            print(jsonout.dumps(_figures(exc.summary, exc.log, model)))
         raise
     finally:
         signal.signal(signal.SIGTERM, previous)
-    figures = _figures(summary, log)
-    figures["plan_excess"] = [_excess_json(e) for e in model.plan_excesses()]
+    figures = _figures(summary, log, model)
     if args.json:
         print(jsonout.dumps(figures))
     else:
@@ -144,11 +143,13 @@ def _title(name: str, sets: list[str]) -> str:
     return f"{name} (with --set {', '.join(sets)})" if sets else name
 
 
-def _figures(summary: RunSummary, log: Path | str | None) -> dict:
-    """The summary's JSON figures, with where the log went."""
+def _figures(summary: RunSummary, log: Path | str | None, model: TwinModel) -> dict:
+    """The summary's JSON figures, with where the log went and the plan check (a property
+    of the plan, whether the run completed or not)."""
     figures = summary.to_json()
     if log is not None:
         figures["log"] = str(log)
+    figures["plan_excess"] = [_excess_json(e) for e in model.plan_excesses()]
     return figures
 
 
