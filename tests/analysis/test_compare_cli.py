@@ -191,6 +191,8 @@ def test_imported_mcap_as_measured(tmp_path, capsys):
     (["M", "M", "--dt", "1e-9"], ["--dt", "4.9e+08 points", "at least 9.8e-08 s"]),
     (["M", "M", "--dt", "inf"], ["--dt", "inf s", "finite"]),
     (["M", "M", "--dt", "-0.01"], ["--dt", "> 0"]),
+    (["M", "M", "--dt-s", "1e-9"], ["--dt-s: a 1e-09 s grid", "4.9e+08 points"]),
+    (["M", "M", "--dt-s", "-0.01"], ["--dt-s: -0.01 s", "> 0"]),
     (["M", "M", "--max-lag", "inf"], ["--max-lag", "finite"]),
     (["M", "M", "--max-lag", "0"], ["--max-lag", "> 0"]),
 ])
@@ -362,3 +364,22 @@ def test_swapped_arguments_that_fail_to_compare_are_one_line_without_the_warning
     assert main(["compare", str(run), str(field), "--offset", "1000"]) == 2  # no overlap
     err = capsys.readouterr().err
     assert len(err.splitlines()) == 1 and "warning" not in err, err
+
+
+def test_the_grid_step_is_spelled_with_its_unit(tmp_path, capsys):
+    """Audit: compare's --dt was the one time option without its unit; --dt-s is the
+    documented name, --dt a hidden alias (as twin machine's --dt-s/--dt)."""
+    measured = write_field_csv(tmp_path / "m.csv", T[:300])
+    for flag in ("--dt-s", "--dt"):
+        assert main(["compare", str(measured), str(measured), "--offset", "0", "--json",
+                     flag, "0.02"]) == 0
+        assert json.loads(capsys.readouterr().out)["grid_dt_ms"] == pytest.approx(20.0)
+    with pytest.raises(SystemExit):
+        main(["compare", "--help"])
+    out = capsys.readouterr().out
+    assert "--dt-s S" in out and "--dt " not in out
+    with pytest.raises(SystemExit) as stop:  # argparse stops on its own errors
+        main(["compare", str(measured), str(measured), "--dt-s", "0.02", "--dt", "0.01"])
+    assert stop.value.code == 2
+    assert capsys.readouterr().err == ("twin compare: argument --dt: given as --dt-s too "
+                                       "(give one of them)\n")

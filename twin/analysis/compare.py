@@ -412,13 +412,13 @@ class Comparison:
 
 
 def check_positive_seconds(value: float, flag: str) -> None:
-    """Refuse a time flag (``--dt``, ``--max-lag``) that is not a finite number > 0 (s)."""
+    """Refuse a time flag (``--dt-s``, ``--max-lag``) that is not a finite number > 0 (s)."""
     if not (math.isfinite(value) and value > 0):
         raise TwinInputError(f"{value:g} s", field=flag, expected="a finite number of "
                                                                   "seconds > 0")
 
 
-def _check_grid_size(measured: Mapping[str, Trace], dt: float) -> None:
+def _check_grid_size(measured: Mapping[str, Trace], dt: float, dt_flag: str) -> None:
     """At most :data:`MAX_GRID_POINTS` on the measured span (every grid lies inside it)."""
     t0 = min(float(tr.t[0]) for tr in measured.values())
     t1 = max(float(tr.t[-1]) for tr in measured.values())
@@ -426,25 +426,27 @@ def _check_grid_size(measured: Mapping[str, Trace], dt: float) -> None:
     if points > MAX_GRID_POINTS:
         raise TwinInputError(
             f"a {dt:g} s grid on the measured t = {t0:g} .. {t1:g} s has {points:.3g} points",
-            field="--dt", expected=f"at most {MAX_GRID_POINTS:g} points: a step of at least "
+            field=dt_flag, expected=f"at most {MAX_GRID_POINTS:g} points: a step of at least "
                                    f"{(t1 - t0) / MAX_GRID_POINTS:.3g} s")
 
 
 def compare(measured: Mapping[str, Trace], twin: Mapping[str, Trace], *,
             channels: Iterable[str] | None = None, offset_s: float | None = None,
             max_lag_s: float = MAX_LAG_S, dt_s: float | None = None,
-            labels: tuple[str, str] = ("measured", "twin")) -> Comparison:
+            labels: tuple[str, str] = ("measured", "twin"), dt_flag: str = "--dt-s"
+            ) -> Comparison:
     """Align, resample and compute figures for the channels both sides have.
 
     ``offset_s`` None: estimate it (module docstring, step 1); a number: use it.
-    ``labels`` name the two sides in errors (the CLI gives the file names).
+    ``labels`` name the two sides in errors (the CLI gives the file names), ``dt_flag``
+    the option that gave ``dt_s`` (the spelling the user typed).
     Raises :class:`TwinInputError` when no channel is shared, units disagree, the two do
     not overlap in time, ``max_lag_s`` or ``dt_s`` is not a finite positive number, or the
     grid would have more than :data:`MAX_GRID_POINTS` points.
     """
     check_positive_seconds(max_lag_s, "--max-lag")
     if dt_s is not None:
-        check_positive_seconds(dt_s, "--dt")
+        check_positive_seconds(dt_s, dt_flag)
     wanted = list(channels) if channels is not None else list(measured)
     if channels is not None:
         _check_requested(wanted, measured, twin, labels)
@@ -475,7 +477,7 @@ def compare(measured: Mapping[str, Trace], twin: Mapping[str, Trace], *,
     sim = {n: twin[n] for n in names}
     if dt_s is None:  # 9 significant digits: 0.009999999999999787 (from np.diff) -> 0.01
         dt_s = float(f"{float(np.median(np.diff(meas[names[0]].t))):.9g}")
-    _check_grid_size(meas, dt_s)
+    _check_grid_size(meas, dt_s, dt_flag)
     notes: list[str] = []
     estimated, window = offset_s is None, 0.0
     curves, max_lag_n = _lag_curves(meas, sim, dt_s, max_lag_s)

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from twin.commands import jsonout
+from twin.commands.aliases import add_with_alias, given_spelling
 from twin.errors import TwinInputError
 from twin.outputs import folder_name
 
@@ -46,8 +47,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                              "estimated by cross-correlation")
     parser.add_argument("--max-lag", type=float, default=None, metavar="S",
                         help="bound of the offset search (s, default 2)")
-    parser.add_argument("--dt", type=float, default=None, metavar="S",
-                        help="grid step (s, default: the measured median interval)")
+    add_with_alias(parser, "--dt-s", "--dt", dest="dt_s", type=float, metavar="S",
+                   help="grid step (s, default: the measured median interval)")
     parser.add_argument("--recover", action="store_true",
                         help="read a truncated RUN log (its writer was killed) up to its "
                              "last complete chunk")
@@ -61,16 +62,17 @@ def execute(args: argparse.Namespace) -> int:
     channels, overrides = _parse_channels(args.channels)
     offset = _parse_offset(args.offset)
     max_lag = MAX_LAG_S if args.max_lag is None else args.max_lag
+    dt_flag = given_spelling(args, "dt_s", "--dt-s")
     # cheap checks before the logs are read (the per-channel PNGs are checked again later)
     check_positive_seconds(max_lag, "--max-lag")
-    if args.dt is not None:
-        check_positive_seconds(args.dt, "--dt")
+    if args.dt_s is not None:
+        check_positive_seconds(args.dt_s, dt_flag)
     if args.report:
         check_report_dir(Path(args.report), [Path(args.report) / INDEX])
     measured, import_lines, measured_simulated = _load_field(Path(args.measured), args.mapping)
     twin, run_notes, run_simulated = _load_run(Path(args.run), overrides, args.recover)
     result = compare(measured, twin, channels=channels, offset_s=offset, max_lag_s=max_lag,
-                     dt_s=args.dt, labels=(args.measured, args.run))
+                     dt_s=args.dt_s, dt_flag=dt_flag, labels=(args.measured, args.run))
     result.notes.extend(run_notes)
     outcomes = [(g, *g.check(result)) for g in gates]
     report_path = None

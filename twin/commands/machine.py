@@ -19,6 +19,7 @@ import math
 from pathlib import Path
 
 from twin.commands import jsonout
+from twin.commands.aliases import add_with_alias, given_spelling
 from twin.errors import TwinInputError
 from twin.outputs import check_output, file_name, written_atomically
 
@@ -34,19 +35,6 @@ FALL_DEFAULTS = {"duration": 20.0, "dt": 1e-3, "method": "midpoint"}
 TIME_FLAGS = {"duration": ("--duration-s", "--duration"), "dt": ("--dt-s", "--dt")}
 
 
-class _Seconds(argparse.Action):
-    """Stores a time given under either of its spellings, and which one (``<dest>_flag``),
-    so that an error names what the user typed; both spellings at once are refused."""
-
-    def __call__(self, parser, namespace, values, option_string=None) -> None:
-        flag_attr = f"{self.dest}_flag"
-        earlier = getattr(namespace, flag_attr, None)
-        if earlier is not None and earlier != option_string:
-            raise argparse.ArgumentError(self, f"given as {earlier} too (give one of them)")
-        setattr(namespace, self.dest, values)
-        setattr(namespace, flag_attr, option_string)
-
-
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--urdf", type=Path, metavar="U", help="URDF (default: bundled ES 850 ZT)")
     parser.add_argument("--machine", type=Path, metavar="M",
@@ -57,10 +45,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     helps = {"duration": f"demo fall: simulated time (s, default {FALL_DEFAULTS['duration']:g})",
              "dt": f"demo fall: time step (s, default {FALL_DEFAULTS['dt']:g})"}
     for dest, (flag, alias) in TIME_FLAGS.items():
-        parser.add_argument(flag, dest=dest, type=float, default=None, metavar="S",
-                            action=_Seconds, help=helps[dest])
-        parser.add_argument(alias, dest=dest, type=float, default=None, action=_Seconds,
-                            help=argparse.SUPPRESS)
+        add_with_alias(parser, flag, alias, dest=dest, type=float, metavar="S",
+                       help=helps[dest])
     parser.add_argument("--method", default=None,
                         choices=("midpoint", "rk4", "semi_implicit"),
                         help=f"demo fall: integrator (default {FALL_DEFAULTS['method']})")
@@ -128,7 +114,7 @@ def _fall_options(args: argparse.Namespace) -> None:
 
 def _time_flag(args: argparse.Namespace, dest: str) -> str:
     """The spelling of a demo-fall time the user gave (the documented one when not given)."""
-    return getattr(args, f"{dest}_flag", None) or TIME_FLAGS[dest][0]
+    return given_spelling(args, dest, TIME_FLAGS[dest][0])
 
 
 def _check_fall_times(args: argparse.Namespace) -> None:
