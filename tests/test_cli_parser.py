@@ -75,3 +75,44 @@ def test_an_empty_output_path_is_refused_before_any_work(argv, option, expected,
     assert captured.err == (f"twin {argv[0]}: argument {option}: an empty path "
                             f"(expected {expected})\n")
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("argv, argument", [
+    (["run", ""], "scenario"),
+    (["modes", "", "--at-s", "1"], "scenario"),
+    (["sweep", "", "--set", "a=1", "-o", "t.csv"], "scenario"),
+    (["replay", ""], "FIELD"),
+    (["replay", "f.csv", "--scenario", ""], "--scenario"),
+    (["replay", "f.csv", "--pump", ""], "--pump"),
+    (["replay", "f.csv", "--valve", ""], "--valve"),
+    (["replay", "f.csv", "--mapping", ""], "--mapping"),
+    (["calibrate", "", "--params", "fc.preload_shift"], "FIELD"),
+    (["calibrate", "f.csv", "--scenario", ""], "--scenario"),
+    (["calibrate", "f.csv", "--pump", ""], "--pump"),
+    (["calibrate", "f.csv", "--valve", ""], "--valve"),
+    (["calibrate", "f.csv", "--mapping", ""], "--mapping"),
+    (["compare", "", "run.mcap"], "MEASURED"),
+    (["compare", "f.csv", ""], "RUN"),
+    (["compare", "f.csv", "run.mcap", "--mapping", ""], "--mapping"),
+    (["import", "", "-o", "f.mcap"], "FIELD"),
+    (["import", "f.csv", "-o", "f.mcap", "--mapping", ""], "--mapping"),
+    (["report", "", "-o", "rep"], "RUN.mcap"),
+    (["view", ""], "RUN.mcap"),
+    (["view", "run.mcap", "--field", ""], "--field"),
+    (["machine", "--urdf", ""], "--urdf"),
+    (["machine", "--machine", ""], "--machine"),
+    (["bench", "fc-steady", "--params", ""], "--params"),
+])
+def test_an_empty_input_path_is_refused_before_any_work(argv, argument, capsys, tmp_path,
+                                                        monkeypatch):
+    """Audit: an empty input (``--pump "$PUMP"`` with PUMP unset) fell back to the bundled
+    file (``twin modes ""``, ``bench --params ""``), read the current folder ("." is a
+    directory) or ended in a traceback (``twin view ""``)."""
+    monkeypatch.chdir(tmp_path)
+    assert exit_status(argv) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    prog = "twin bench fc-steady" if argv[0] == "bench" else f"twin {argv[0]}"
+    assert captured.err == (f"{prog}: argument {argument}: an empty path "
+                            "(expected a file name)\n")
+    assert list(tmp_path.iterdir()) == []

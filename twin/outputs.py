@@ -53,6 +53,20 @@ def folder_name(text: str) -> Path:
     return _not_empty(text, "a folder name")
 
 
+def input_name(text: str) -> str:
+    """The argparse type of every input file argument and option (a scenario, a log,
+    ``--pump``, ``--mapping``...): an empty one is refused as in :func:`file_name`; it fell
+    back to the bundled file (``twin modes ""``) or read the current folder. The text is
+    kept as typed (the commands name it in their messages)."""
+    _not_empty(text, "a file name")
+    return text
+
+
+def input_path(text: str) -> Path:
+    """:func:`input_name` for the options that take a :class:`~pathlib.Path`."""
+    return Path(input_name(text))
+
+
 def _not_empty(text: str, expected: str) -> Path:
     if not text:  # argparse names the option: "argument -o/--output: ..."
         raise argparse.ArgumentTypeError(f"an empty path (expected {expected})")

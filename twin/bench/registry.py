@@ -31,6 +31,7 @@ from typing import Any
 
 from twin.commands import jsonout
 from twin.errors import TwinInputError
+from twin.outputs import input_name
 from twin.results import RigResult
 
 #: modules whose import registers rigs (missing ones are skipped)
@@ -225,7 +226,7 @@ def _rig_parser(spec: RigSpec) -> argparse.ArgumentParser:
         else:
             p.add_argument(_flag(flag), dest=_ident(flag), type=typ, default=default,
                            help=f"{doc} (default {default})")
-    p.add_argument("--params", dest="params_file", default=None,
+    p.add_argument("--params", dest="params_file", default=None, type=input_name,
                    help="parameter file replacing the bundled one")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                    help="a pump or valve parameter for this run, by its file key with its "

@@ -20,11 +20,11 @@ from pathlib import Path
 from twin.commands import jsonout
 from twin.commands.interrupts import held_while_building
 from twin.errors import TwinInputError
-from twin.outputs import file_name
+from twin.outputs import file_name, input_name
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("field", metavar="FIELD", nargs="?",
+    parser.add_argument("field", type=input_name, metavar="FIELD", nargs="?",
                         help="field or bench log (CSV or MCAP, field-log columns)")
     parser.add_argument("--params", action="append", metavar="NAME[,NAME...]",
                         help="parameters to fit (see --list)")
@@ -32,10 +32,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="write the calibrated parameter set here")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     parser.add_argument("--list", action="store_true", help="list the parameters and exit")
-    parser.add_argument("--scenario", metavar="S.toml", help="parameter files from a scenario")
-    parser.add_argument("--pump", metavar="PUMP.toml", help="starting pump parameter set")
-    parser.add_argument("--valve", metavar="VALVE.toml", help="starting valve parameter set")
-    parser.add_argument("--mapping", metavar="MAP.toml",
+    parser.add_argument("--scenario", type=input_name, metavar="S.toml",
+                        help="parameter files from a scenario")
+    parser.add_argument("--pump", type=input_name, metavar="PUMP.toml",
+                        help="starting pump parameter set")
+    parser.add_argument("--valve", type=input_name, metavar="VALVE.toml",
+                        help="starting valve parameter set")
+    parser.add_argument("--mapping", type=input_name, metavar="MAP.toml",
                         help="column mapping for another logger's CSV")
     parser.add_argument("--engine-rpm", type=float, metavar="RPM",
                         help="engine speed for a log without an engine_speed channel")

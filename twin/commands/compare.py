@@ -24,18 +24,20 @@ from typing import Any
 from twin.commands import jsonout
 from twin.commands.aliases import add_with_alias, given_spelling
 from twin.errors import TwinInputError
-from twin.outputs import folder_name
+from twin.outputs import folder_name, input_name
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("measured", metavar="MEASURED", help="field log (CSV or MCAP)")
-    parser.add_argument("run", metavar="RUN", help="twin run log (MCAP) or another field log")
+    parser.add_argument("measured", type=input_name, metavar="MEASURED",
+                        help="field log (CSV or MCAP)")
+    parser.add_argument("run", type=input_name, metavar="RUN",
+                        help="twin run log (MCAP) or another field log")
     parser.add_argument("--channels", action="append", metavar="CH[,CH...]",
                         help="channels to compare (canonical names; default: all shared); "
                              "CH=/topic/field pairs a channel with another run-log field")
-    parser.add_argument("--mapping", metavar="MAP.toml",
+    parser.add_argument("--mapping", type=input_name, metavar="MAP.toml",
                         help="column mapping for a MEASURED CSV from another logger")
     parser.add_argument("--report", type=folder_name, metavar="DIR",
                         help="write index.html and PNGs here")

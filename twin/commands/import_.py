@@ -14,14 +14,14 @@ import argparse
 from pathlib import Path
 
 from twin.commands import jsonout
-from twin.outputs import check_output, file_name, written_atomically
+from twin.outputs import check_output, file_name, input_name, written_atomically
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("field", metavar="FIELD", help="field log: CSV or MCAP")
+    parser.add_argument("field", type=input_name, metavar="FIELD", help="field log: CSV or MCAP")
     parser.add_argument("-o", "--output", type=file_name, metavar="OUT.mcap",
                         help="write the imported log here (without it: report only)")
-    parser.add_argument("--mapping", metavar="MAP.toml",
+    parser.add_argument("--mapping", type=input_name, metavar="MAP.toml",
                         help="column names of another logger -> canonical names and units")
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
     parser.add_argument("--force", action="store_true", help="overwrite OUT.mcap")

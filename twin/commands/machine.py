@@ -16,12 +16,11 @@ from __future__ import annotations
 
 import argparse
 import math
-from pathlib import Path
 
 from twin.commands import jsonout
 from twin.commands.aliases import add_with_alias, given_spelling
 from twin.errors import TwinInputError
-from twin.outputs import check_output, file_name, written_atomically
+from twin.outputs import check_output, file_name, input_path, written_atomically
 
 #: smallest demo-fall time step (s): 100 x below the default, far below what the fall needs
 MIN_DT_S = 1e-5
@@ -36,8 +35,9 @@ TIME_FLAGS = {"duration": ("--duration-s", "--duration"), "dt": ("--dt-s", "--dt
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--urdf", type=Path, metavar="U", help="URDF (default: bundled ES 850 ZT)")
-    parser.add_argument("--machine", type=Path, metavar="M",
+    parser.add_argument("--urdf", type=input_path, metavar="U",
+                        help="URDF (default: bundled ES 850 ZT)")
+    parser.add_argument("--machine", type=input_path, metavar="M",
                         help="machine data TOML (default: bundled es850zt.machine.toml)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--demo-fall", type=file_name, metavar="OUT.json",

@@ -15,6 +15,7 @@ from pathlib import Path
 
 from twin.commands import jsonout
 from twin.errors import SimulationDiverged, TwinInputError
+from twin.outputs import input_name
 from twin.resources import bundled_path
 
 DEFAULT_SCENARIO = "table-7-10-duty-cycle.toml"
@@ -22,7 +23,7 @@ DEFAULT_FREQS_HZ = "0.1,0.2,0.5,1,2,5,10,20,50"
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", nargs="?", help=f"scenario TOML (default: bundled "
+    p.add_argument("scenario", nargs="?", type=input_name, help=f"scenario TOML (default: bundled "
                                                f"scenarios/{DEFAULT_SCENARIO})")
     p.add_argument("--at-s", type=float, required=True,
                    help="time of the run (s) at which to linearise")

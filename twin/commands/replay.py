@@ -18,11 +18,11 @@ from pathlib import Path
 from twin.commands import jsonout
 from twin.commands.interrupts import held_while_building
 from twin.errors import TwinInputError
-from twin.outputs import check_output, file_name, written_atomically
+from twin.outputs import check_output, file_name, input_name, written_atomically
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("field", metavar="FIELD", help="field log: CSV or MCAP")
+    parser.add_argument("field", type=input_name, metavar="FIELD", help="field log: CSV or MCAP")
     parser.add_argument("-o", "--output", type=file_name, metavar="RUN.mcap",
                         help="run log to write (default: <FIELD stem>.replay.mcap here)")
     parser.add_argument("--mode", choices=("hydraulics", "full"), default="hydraulics",
@@ -30,12 +30,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
                              "(default); full: the coupled machine")
     parser.add_argument("--soil", metavar="TYPE",
                         help="soil of a full replay (twin/data/soils.toml, or none)")
-    parser.add_argument("--scenario", metavar="S.toml",
+    parser.add_argument("--scenario", type=input_name, metavar="S.toml",
                         help="machine, parameter files and initial pose (default: bundled)")
-    parser.add_argument("--pump", metavar="PUMP.toml", help="pump parameter set (MVP 60 format)")
-    parser.add_argument("--valve", metavar="VALVE.toml",
+    parser.add_argument("--pump", type=input_name, metavar="PUMP.toml",
+                        help="pump parameter set (MVP 60 format)")
+    parser.add_argument("--valve", type=input_name, metavar="VALVE.toml",
                         help="valve parameter set (DPX 100 format)")
-    parser.add_argument("--mapping", metavar="MAP.toml",
+    parser.add_argument("--mapping", type=input_name, metavar="MAP.toml",
                         help="column mapping for another logger's CSV")
     parser.add_argument("--engine-rpm", type=float, metavar="RPM",
                         help="engine speed for a log without an engine_speed channel")

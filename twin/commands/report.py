@@ -11,16 +11,15 @@ object (report path, files, figures with units in the keys). User errors exit 2.
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from twin.commands import jsonout
-from twin.outputs import folder_name
+from twin.outputs import folder_name, input_path
 
 FIELD = "-o"
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("log", type=Path, metavar="RUN.mcap", help="run log (MCAP)")
+    parser.add_argument("log", type=input_path, metavar="RUN.mcap", help="run log (MCAP)")
     parser.add_argument("-o", "--out", type=folder_name, required=True, metavar="DIR",
                         help="folder for index.html and the PNGs")
     parser.add_argument("--force", action="store_true",

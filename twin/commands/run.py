@@ -29,6 +29,7 @@ from twin.outputs import (
     check_output,
     file_name,
     fresh_part_path,
+    input_name,
     part_path,
     put_in_place,
 )
@@ -74,7 +75,7 @@ _LINES = (
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", nargs="?", help=f"scenario TOML (default: bundled "
+    p.add_argument("scenario", nargs="?", type=input_name, help=f"scenario TOML (default: bundled "
                                                f"scenarios/{DEFAULT_SCENARIO})")
     p.add_argument("-o", "--output", type=file_name, default="run.mcap",
                    help="run log (MCAP), default run.mcap")

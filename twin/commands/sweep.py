@@ -26,6 +26,7 @@ from twin.outputs import (
     check_output,
     file_name,
     folder_name,
+    input_name,
     make_folder,
     remove_stale_parts,
     written_atomically,
@@ -36,7 +37,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", help="scenario TOML, the base of every case")
+    p.add_argument("scenario", type=input_name, help="scenario TOML, the base of every case")
     p.add_argument("--set", action="append", dest="sets", required=True,
                    metavar="KEY=V1,V2,...",
                    help="a scenario field (dotted path, e.g. circuit.ls_bleed_mm, or "

@@ -16,15 +16,15 @@ import time
 from pathlib import Path
 
 from twin.errors import TwinInputError
-from twin.outputs import check_output, file_name
+from twin.outputs import check_output, file_name, input_path
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("log", type=Path, metavar="RUN.mcap", help="run log (MCAP)")
+    parser.add_argument("log", type=input_path, metavar="RUN.mcap", help="run log (MCAP)")
     parser.add_argument("--rrd", type=file_name, metavar="OUT.rrd",
                         help="write the recording to this file, without a viewer")
     parser.add_argument("--spawn", action="store_true", help="open the Rerun viewer")
-    parser.add_argument("--field", type=Path, metavar="FIELD",
+    parser.add_argument("--field", type=input_path, metavar="FIELD",
                         help="measured log (twin MCAP or CSV) drawn beside the run")
     parser.add_argument("--force", action="store_true", help="overwrite an existing .rrd")
     parser.add_argument("--recover", action="store_true",
