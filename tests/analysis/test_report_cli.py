@@ -236,6 +236,47 @@ def test_soil_png_when_the_bucket_touched_soil(tmp_path, capsys):
     assert data["figures"]["fill_final_m3"] == RunLog.open(log).channels("/soil")["fill_m3"][-1]
 
 
+def test_the_report_of_a_dig_shows_what_was_dumped(tmp_path, capsys):
+    """The summary had bucket_dumped_kg but /soil did not log it: a report could not show
+    it (audit). /soil's dumped_kg is the ledger's dumped mass, the report's figure its
+    change over the log, which is the summary's. The ledger set by hand as in
+    tests/cosim/test_fuel.py (a real dump takes a whole cycle)."""
+    from twin.cosim import TwinModel, simulate
+    from twin.io.sim_log import RunRecorder
+    from twin.scenario import load_scenario
+
+    dig = bundled_path("scenarios", "dig-clay-1500rpm.toml")
+    model = TwinModel.from_scenario(load_scenario(dig), str(dig), compile=False)
+    log = tmp_path / "dig.mcap"
+    recorder = RunRecorder(log, model)
+
+    def dump_then_record(s):
+        if s.t > 0.05:
+            s.contact.fill.volume, s.contact.fill.dumped = 0.1, 0.05
+        recorder(s)
+
+    _, summary = simulate(model, on_sample=dump_then_record, duration=0.1)
+    recorder.close()
+    dumped = RunLog.open(log).channels("/soil")["dumped_kg"]
+    assert dumped[0] == 0.0 and dumped[-1] == summary.figures["bucket_dumped_kg"] > 0
+    figs = _report_json(["report", str(log), "-o", str(tmp_path / "rep")], capsys)["figures"]
+    assert figs["dumped_kg"] == summary.figures["bucket_dumped_kg"]
+    assert list(figs).index("dumped_kg") == list(figs).index("fill_final_pct") + 1
+    assert "<th>dumped_kg</th>" in (tmp_path / "rep" / "index.html").read_text()
+
+
+def test_a_log_from_before_the_dumped_mass_was_logged_has_no_dumped_figure(tmp_path, capsys):
+    """Old logs' /soil has no dumped_kg: the report shows the fill and no dumped figure."""
+    old_soil = topics.TopicSpec("twin.SoilState", [f for f in topics.SOIL_STATE.fields
+                                                   if f.name != "dumped_kg"])
+    log = tmp_path / "old.mcap"
+    with RunLogWriter(log, topics={topics.SOIL: old_soil}) as w:
+        for k in range(3):
+            w.write(topics.SOIL, k * 0.01, [0.02 * k] * len(old_soil.fields))
+    figs = _report_json(["report", str(log), "-o", str(tmp_path / "rep")], capsys)["figures"]
+    assert figs["fill_final_m3"] == pytest.approx(0.04) and "dumped_kg" not in figs
+
+
 def test_an_earlier_report_is_kept_without_force(tmp_path, capsys):
     log = write_pump_and_boom(tmp_path / "pump.mcap", [17.0, 18.0], [0.0, 0.01])
     out = tmp_path / "rep"

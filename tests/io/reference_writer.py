@@ -236,7 +236,7 @@ class ReferenceRecorder:
         tip = self.model.machine.tip_pose(s.mech.q).position
         c = s.contact
         if c is None:
-            w.write(tp.SOIL, t, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, *tip, 0.0, 0.0))
+            w.write(tp.SOIL, t, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, *tip, 0.0, 0.0, 0.0))
             return
         tf = getattr(s, "tip_force", None)
         wedge = tf.wedge if tf is not None else None
@@ -248,7 +248,7 @@ class ReferenceRecorder:
         fill = c.fill
         cap = fill.bucket.heaped_capacity
         w.write(tp.SOIL, t, (max(depth, 0.0), rake, beta, fx, 0.0, fz, *tip, fill.volume,
-                             fill.loose_volume / cap if cap else 0.0))
+                             fill.loose_volume / cap if cap else 0.0, fill.dumped_mass))
         if self._n % self._every_terrain == 0 and c.terrain.removed_area != self._removed:
             self._removed = c.terrain.removed_area
             xs = np.linspace(c.terrain.x0, c.terrain.x[-1], self._terrain_points)

@@ -295,6 +295,9 @@ def figures(ch: RunChannels, marks: PumpMarks) -> dict[str, float | int | None]:
         out["fill_final_m3"] = float(ch.soil["fill_m3"][-1])
         out["fill_max_m3"] = float(np.nanmax(ch.soil["fill_m3"]))  # the run summary's fill
         out["fill_final_pct"] = 100.0 * float(ch.soil["fill_ratio"][-1])
+        if "dumped_kg" in ch.soil:  # logs from before it was logged have none
+            dumped = ch.soil["dumped_kg"]
+            out["dumped_kg"] = float(dumped[-1] - dumped[0])  # over the log, as the energies
     return out
 
 

@@ -276,11 +276,12 @@ class RunRecorder:
         self._n += 1
 
     def _soil(self, s: Any, tip_view: np.ndarray) -> tuple[float, ...]:
-        """Soil topic values: wedge depth and angles, force on the bucket, tip, fill."""
+        """Soil topic values: wedge depth and angles, force on the bucket, tip, fill, the
+        mass dumped so far."""
         c = s.contact
         tip = tip_view.tolist()  # Python floats unpack faster than numpy scalars
         if c is None:
-            return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, *tip, 0.0, 0.0)
+            return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, *tip, 0.0, 0.0, 0.0)
         tf = getattr(s, "tip_force", None)
         wedge = tf.wedge if tf is not None else None
         depth = tf.geometry.depth if tf is not None else 0.0
@@ -296,7 +297,7 @@ class RunRecorder:
         fill = c.fill
         cap = fill.bucket.heaped_capacity
         return (max(depth, 0.0), rake, beta, fx, fy, fz, *tip, fill.volume,
-                fill.loose_volume / cap if cap else 0.0)
+                fill.loose_volume / cap if cap else 0.0, fill.dumped_mass)
 
     def _terrain(self, s: Any) -> tuple[np.ndarray, np.ndarray] | None:
         """The terrain profile (stations, heights; m) when due: at 10 Hz, if it changed."""

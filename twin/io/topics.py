@@ -13,7 +13,7 @@ topic               schema                   content
 /cylinder/<name>    twin.CylinderState       length, speed, force, chambers, anchors
 /pump               twin.PumpState           pressures, swash, flow, spools, shaft
 /valve/<section>    twin.ValveSectionState   spools, checks, pressures, port flows
-/soil               twin.SoilState           depth, angles, force, tip, fill
+/soil               twin.SoilState           depth, angles, force, tip, fill, dumped
 /soil/terrain       twin.TerrainProfile      ground profile along the digging plane
 /operator           twin.OperatorCommand     pilot pressures, engine speed command
 /energy             twin.EnergyState         energy accumulators and losses
@@ -116,6 +116,8 @@ SOIL_STATE = TopicSpec("twin.SoilState", [
     *_xyz(TIP, "m", "bucket tip {}, world frame"),
     Field("fill_m3", "m3", "soil volume retained in the bucket"),
     Field("fill_ratio", "1", "bucket fill as a fraction of the heaped capacity"),
+    # last: a log from before it was logged reads the same up to here
+    Field("dumped_kg", "kg", "mass poured out of the bucket above ground since the start"),
 ], doc="soil-tool interaction (Reece wedge) at the bucket tip")
 
 
