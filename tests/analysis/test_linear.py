@@ -347,6 +347,20 @@ def test_twin_modes_after_the_scenarios_end(capsys):
     assert json.loads(capsys.readouterr().out)["t_s"] == pytest.approx(13.2)
 
 
+def test_twin_modes_says_when_its_time_is_past_the_scenarios_end(capsys):
+    """--at-s past run.duration_s went on without a word (audit): allowed (the test above),
+    the table's title now says it; the JSON has the scenario's duration to tell."""
+    short = ["--set", "run.duration_s=0.2", "--max-hz", "0.001"]
+    assert main(["modes", "--at-s", "0.3", *short]) == 0
+    title = capsys.readouterr().out.splitlines()[0]
+    assert "modes at t = 0.300 s, after the scenario's end at 0.2 s (its operator holds " \
+           "the plan's last command or pose)" in title
+    assert main(["modes", "--at-s", "0.1", *short]) == 0
+    assert "after the scenario's end" not in capsys.readouterr().out
+    assert main(["modes", "--at-s", "0.3", *short, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["scenario_duration_s"] == 0.2
+
+
 def test_twin_modes_refuses_a_held_output_and_holding_everything(capsys, monkeypatch):
     import twin.cosim
 

@@ -386,7 +386,7 @@ def test_the_log_may_not_overwrite_the_scenario(tmp_path, monkeypatch, capsys):
     assert scenario.read_text() == TABLE.read_text()
 
 
-@pytest.mark.parametrize("value", ["1e7", "inf", "nan", "0", "1e-5"])
+@pytest.mark.parametrize("value", ["1e7", "3600.001", "inf", "nan", "0", "-1", "1e-5"])
 def test_duration_flag_is_held_to_the_scenario_bounds(tmp_path, monkeypatch, capsys, value):
     """--duration-s 1e7 skipped the scenario's 3600 s bound (#12); below one step nothing ran."""
     _no_model_build(monkeypatch)

@@ -65,6 +65,7 @@ def execute(args: argparse.Namespace) -> int:
                              expected="--response INPUT:OUTPUT as well")
     sc, overrides = scenario_and_overrides(path, args.set)
     # past the scenario's end too: the machine at rest after its cycle is a state to study
+    # (the table's title says it)
     checked_duration(args.at_s, sc.run.macro_step_ms, field="--at-s", file=path, what="time")
     model = built_model(sc, path, overrides)
     _check_names(model, args.hold, pairs)
@@ -81,14 +82,16 @@ def execute(args: argparse.Namespace) -> int:
     responses = {f"{inp}:{outp}": lin.frequency_response(inp, outp, freqs)
                  for inp, outp in pairs}
     if args.json:
-        print(jsonout.dumps({"scenario": str(path), "t_s": lin.t_s, "max_hz": args.max_hz,
+        print(jsonout.dumps({"scenario": str(path), "t_s": lin.t_s,
+                             "scenario_duration_s": sc.run.duration_s, "max_hz": args.max_hz,
                              "held_states": list(args.hold),
                              "n_states": len(lin.state_names),
                              "modes": [_mode_json(md, args.share) for md in listed],
                              "responses": {k: _response_json(freqs, h)
                                            for k, h in responses.items()}}))
     else:
-        _print_table(sc.meta.name or path.name, lin.t_s, listed, args.share)
+        past_end = sc.run.duration_s if args.at_s > sc.run.duration_s else None
+        _print_table(sc.meta.name or path.name, lin.t_s, past_end, listed, args.share)
         for key, h in responses.items():
             _print_response(key, freqs, h)
     return 0
@@ -168,10 +171,16 @@ def _mode_json(md, share: float) -> dict:
     return out
 
 
-def _print_table(name: str, t_s: float, modes: list, share: float) -> None:
+def _print_table(name: str, t_s: float, past_end_s: float | None, modes: list,
+                 share: float) -> None:
     """Oscillatory modes by natural frequency and damping ratio, real ones by their time
-    constant (their |lambda| / 2 pi is a rate, not a frequency)."""
-    print(f"{name}: modes at t = {t_s:.3f} s (pilots, engine speed and soil force frozen)")
+    constant (their |lambda| / 2 pi is a rate, not a frequency). ``past_end_s``: the
+    scenario's end when the time asked is after it (allowed, but a 130 typed for 13.0 must
+    not pass unseen), else None."""
+    past = (f", after the scenario's end at {past_end_s:g} s (its operator holds the plan's "
+            f"last command or pose)") if past_end_s is not None else ""
+    print(f"{name}: modes at t = {t_s:.3f} s{past} (pilots, engine speed and soil force "
+          f"frozen)")
     print(f"  {'f_n [Hz]':>9}  {'zeta':>7}  {'tau [s]':>9}  {'kind':<11}  "
           f"states taking part (>= {share:.0%})")
     for md in modes:
