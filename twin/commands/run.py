@@ -29,6 +29,7 @@ from twin.outputs import (
     check_output,
     file_name,
     fresh_part_path,
+    input_name,
     part_path,
     put_in_place,
 )
@@ -80,7 +81,7 @@ _LINES = (
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", nargs="?", help=f"scenario TOML (default: bundled "
+    p.add_argument("scenario", nargs="?", type=input_name, help=f"scenario TOML (default: bundled "
                                                f"scenarios/{DEFAULT_SCENARIO})")
     p.add_argument("-o", "--output", type=file_name, default="run.mcap",
                    help="run log (MCAP), default run.mcap")
@@ -114,12 +115,11 @@ def execute(args: argparse.Namespace) -> int:
                             overrides=overrides)
     except SimulationDiverged as exc:  # --json: the figures so far, then the stderr line
         if args.json and exc.summary is not None:
-            print(jsonout.dumps(_figures(exc.summary, exc.log)))
+            print(jsonout.dumps(_figures(exc.summary, exc.log, model)))
         raise
     finally:
         signal.signal(signal.SIGTERM, previous)
-    figures = _figures(summary, log)
-    figures["plan_excess"] = [_excess_json(e) for e in model.plan_excesses()]
+    figures = _figures(summary, log, model)
     if args.json:
         print(jsonout.dumps(figures))
     else:
@@ -150,11 +150,13 @@ def _title(name: str, sets: list[str]) -> str:
     return f"{name} (with --set {', '.join(sets)})" if sets else name
 
 
-def _figures(summary: RunSummary, log: Path | str | None) -> dict:
-    """The summary's JSON figures, with where the log went."""
+def _figures(summary: RunSummary, log: Path | str | None, model: TwinModel) -> dict:
+    """The summary's JSON figures, with where the log went and the plan check (a property
+    of the plan, whether the run completed or not)."""
     figures = summary.to_json()
     if log is not None:
         figures["log"] = str(log)
+    figures["plan_excess"] = [_excess_json(e) for e in model.plan_excesses()]
     return figures
 
 
