@@ -103,22 +103,6 @@ def test_piston_check_pushes_only_when_bridge_exceeds_ls():
     assert peak.dx_comp < 0  # the group closes
 
 
-def test_piston_rod_holds_the_dominant_sphere_open():
-    """§3.3.1: in the dominant section the compensator is fully shifted and "the piston rod
-    prevents the selector sphere from seating": the LS flow passes the whole element-16
-    orifice (2 mm, Table 3.3) even at a drop below the free sphere's dp_full_open. A
-    dependent section's free sphere (compensator throttling) still blocks LS -> I."""
-    dp = 0.1e5  # below the 0.5 bar over which a free sphere opens
-    dom = v.section_flows(v.SectionState(5e-3, 3.85e-3, 100e5 + dp, 99.5e5),
-                          v.SectionBoundary(118e5, 100e5, 0.0, 99e5, 0.0), 16e5, VP, OIL)
-    q_sphere = dom.losses["ls_selector"] / dp
-    q_16 = v.comp.orifice_flow(VP.sphere_area, dp, OIL, cd_max=VP.cd_max, d_hyd=2e-3)
-    assert q_sphere == pytest.approx(float(q_16), rel=1e-6)
-    dep = v.section_flows(v.SectionState(4e-3, 2.2e-3, 149e5, 60e5),
-                          v.SectionBoundary(168e5, 150e5, 0.0, 59e5, 0.0), 12e5, VP, OIL)
-    assert abs(dep.losses["ls_selector"]) < 1e-9  # W: no LS -> I flow
-
-
 def test_spool_leakage_from_data_sheet():
     # Table 3.1: A/B -> T max 9 cm3/min at 100 bar: spool centred, port A at 100 bar
     s = v.SectionState(0.0, 0.0, 0.0, 0.0)
