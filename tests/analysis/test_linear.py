@@ -162,8 +162,9 @@ def test_lowering_in_clay_is_a_growing_boom_mode_through_the_main_spool():
     is negatively damped (measured 2.82 Hz, zeta -0.068), and only with its main spool free:
     held, the same mode is damped (zeta +0.21). The spool meters 5 l/min in at -2.00 mm while
     the head meters 60 l/min out at 158 bar and the rod side sits at -0.95 bar. (The bundled
-    cycle, which empties the bucket, lowers it with the mode damped: zeta +0.01 to +0.27 over
-    16.5-18.5 s.)"""
+    cycle, which empties the bucket, lowers it with the mode damped over 16.5-18 s, zeta +0.05
+    to +0.13 at 2.1-3.0 Hz, and growing at 18.5 s, zeta -0.027 at 3.03 Hz, as it comes to
+    rest.)"""
     model = TwinModel.from_scenario(parse_scenario(former_clay_dig(), str(DIG)), str(DIG))
     state, _ = simulate(model, duration=16.0)
     lin = linearise(model, state)

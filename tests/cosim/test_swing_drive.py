@@ -168,8 +168,8 @@ def test_the_swing_starts_where_its_plan_does():
 @pytest.mark.slow
 def test_dig_swing_dump_tracks_the_swing_and_closes_the_energy():
     """The bundled dig-swing-dump cycle: swing within 1.5 deg RMS and 6 deg of its plan,
-    1 deg of it at the end; a full bucket, dumped; energy within 2 %. Measured: 1.04 / 4.72 /
-    0.72 deg, 435 kg filled and dumped, -0.22 %."""
+    1 deg of it at the end; a full bucket, dumped; energy within 2 %. Measured: 1.17 / 5.41 /
+    0.62 deg, 435 kg filled and dumped, -0.24 % (cylinder-space segments from the curl on)."""
     sc = load_scenario(SWING_DUMP)
     model = TwinModel.from_scenario(sc, str(SWING_DUMP))
     plan = model.operator.plan
