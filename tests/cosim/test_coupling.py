@@ -6,10 +6,10 @@ stiff ODE with scipy's Radau (rtol 1e-6), no macro step. Over the whole Table 7.
 Targets (issue #4): cylinder pressures within 2 % of their peak and joint angles within
 0.2 deg of the reference everywhere, and halving the macro step changes them by less.
 
-Measured (1 ms macro step): joints within 0.055 deg, pressures within 1.73 % of peak (worst
-at 10.27 s on the arm's rod side, after its -50 -> 0 % valve step at 10 s), 0.63 % at the 99th
-percentile.
-1 ms against 0.5 ms: 0.036 deg and 0.89 %. (At 2 ms the pressures are 4.1 % off: the
+Measured (1 ms macro step): joints within 0.055 deg, pressures within 1.76 % of peak (worst
+at 10.27 s on the arm's rod side, after its -50 -> 0 % valve step at 10 s), 0.67 % at that
+channel's 99th percentile.
+1 ms against 0.5 ms: 0.036 deg and 0.91 %. (At 2 ms the pressures are 4.1 % off: the
 scheme is first order in the exchange.) Until the step count fixed the clock, summed time
 (2500 x 1 ms = 2.4999999999998 s) applied Table 7.10's 2.5 s valve step one step late and
 gave 5.0 % there.
@@ -80,7 +80,7 @@ def test_staggered_matches_the_monolithic_reference(reference):
     p, q = _staggered(1e-3)
     ep, eq = _errors(p, q, p_ref, q_ref)
     assert np.max(eq) < 0.2  # deg, issue #4 (measured 0.055)
-    assert np.max(ep) < 0.02  # 2 % of each channel's peak, issue #4 (measured 1.73 %)
+    assert np.max(ep) < 0.02  # 2 % of each channel's peak, issue #4 (measured 1.76 %)
 
 
 @pytest.mark.slow
@@ -89,7 +89,7 @@ def test_halving_the_macro_step_changes_less_than_the_tolerance(reference):
     p2, q2 = _staggered(5e-4)
     ep, eq = _errors(p1, q1, p2, q2)
     assert np.max(eq) < 0.2  # deg (measured 0.036)
-    assert np.max(ep) < 0.02  # of peak (measured 0.89 %)
+    assert np.max(ep) < 0.02  # of peak (measured 0.91 %)
     p_ref, q_ref = reference
     e_half, _ = _errors(p2, q2, p_ref, q_ref)
     assert np.max(e_half) < np.max(_errors(p1, q1, p_ref, q_ref)[0])  # it converges (0.85 %)
