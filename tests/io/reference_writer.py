@@ -225,11 +225,28 @@ class ReferenceRecorder:
         op = []
         for p in pilots:
             op += [max(p, 0.0), max(-p, 0.0)]
-        w.write(tp.OPERATOR, t, (*op, self.model.engine_speed))
+        w.write(tp.OPERATOR, t, (*op, self.model.engine_speed, *self._plan(s)))
         self._energy(s)
         if self._n % self._every_tf == 0:
             w.write_transforms(t, self._transforms(q))
         self._n += 1
+
+    def _plan(self, s: Any) -> tuple[float, ...]:
+        """A trajectory operator's plan at t: lengths (and swing), then a tip-space plan's
+        tip and the tip's distance from it; nothing for a valve table."""
+        from twin.cosim import plane_tip_error, tip_plan_of
+        from twin.motion.operator import TrackingOperator
+
+        operator = self.model.operator
+        if not isinstance(operator, TrackingOperator):
+            return ()
+        lengths = tuple(operator.plan(s.t)[0])
+        tip_plan = tip_plan_of(operator)
+        if tip_plan is None:
+            return lengths
+        planned = tip_plan.tip_reference(s.t)
+        error = plane_tip_error(self.model.machine.tip_pose(s.mech.q), planned)
+        return (*lengths, planned[0], planned[1], error)
 
     def _soil(self, s: Any) -> None:
         t, w = s.t, self.writer

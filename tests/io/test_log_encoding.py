@@ -197,9 +197,12 @@ def _raw_messages(path: Path) -> list[tuple[str, int, int, bytes]]:
                 for _, channel, m in make_reader(fh).iter_messages(log_time_order=False)]
 
 
-@pytest.mark.parametrize("duration_s", [
-    0.3, pytest.param(1.6, marks=pytest.mark.slow)])  # the soil force starts at 1.38 s
-def test_fast_recorder_logs_what_the_reference_did(tmp_path: Path, duration_s: float) -> None:
+@pytest.mark.parametrize(("scenario", "duration_s"), [
+    ("dig-clay-1500rpm.toml", 0.3),
+    pytest.param("dig-clay-1500rpm.toml", 1.6, marks=pytest.mark.slow),  # soil from 1.38 s
+    ("table-7-10-duty-cycle.toml", 0.3)])  # a valve table: /operator without a plan
+def test_fast_recorder_logs_what_the_reference_did(tmp_path: Path, scenario: str,
+                                                   duration_s: float) -> None:
     """The same co-simulation states through the fast recorder and writer and through the
     reference ones: the same messages, to the byte (every value bit-identical)."""
     from reference_writer import ReferenceRecorder
@@ -209,7 +212,7 @@ def test_fast_recorder_logs_what_the_reference_did(tmp_path: Path, duration_s: f
     from twin.resources import bundled_path
     from twin.scenario import load_scenario
 
-    path = bundled_path("scenarios", "dig-clay-1500rpm.toml")
+    path = bundled_path("scenarios", scenario)
     model = TwinModel.from_scenario(load_scenario(path), str(path))
     fast = RunRecorder(tmp_path / "new.mcap", model)
     writer = ReferenceRunLogWriter(tmp_path / "old.mcap", topics=fast.topics)
@@ -226,7 +229,8 @@ def test_fast_recorder_logs_what_the_reference_did(tmp_path: Path, duration_s: f
     new, old = _raw_messages(tmp_path / "new.mcap"), _raw_messages(tmp_path / "old.mcap")
     assert len(new) == len(old) > 10 * duration_s * model.settings.log_rate_hz
     topics = {m[0] for m in new}
-    assert {"/tf", "/soil/terrain", "/soil", "/energy", "/operator"} <= topics
+    terrain = {"/soil/terrain"} if model.soil is not None else set()  # Table 7.10: no soil
+    assert {"/tf", "/soil", "/energy", "/operator"} | terrain <= topics
     for a, b in zip(new, old, strict=True):
         assert a == b, a[:2]
 

@@ -16,18 +16,22 @@ bucket tip and ``/tf``. The values are bit for bit those of gathering them one b
 
 from __future__ import annotations
 
+import bisect
 import hashlib
 import shlex
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
+from twin.cosim import SwingPlan, TipPlan, plane_tip_error, tip_plan_of
 from twin.hydraulics.circuit import SWING
 from twin.io import topics as tp
 from twin.io.log import RunLogWriter
+from twin.motion.operator import TrackingOperator
+from twin.motion.quintic import quintic_coefficients
 from twin.resources import data_path
 from twin.scenario import parameter_overrides_of
 
@@ -63,6 +67,73 @@ def _operator(pilots: np.ndarray, engine_speed: float) -> list[float]:
         row += [max(p, 0.0), max(-p, 0.0)]
     row.append(engine_speed)
     return row
+
+
+def trajectory_plan(operator: Any) -> Any | None:
+    """The plan a trajectory operator follows (``plan(t)``: cylinder lengths and speeds,
+    then with the swing drive the swing angle and rate), None for a valve table."""
+    return operator.plan if isinstance(operator, TrackingOperator) else None
+
+
+def _planned_lengths(plan: Any) -> Callable[[float], list[float]]:
+    """``t -> planned lengths (m), then the swing angle (rad)`` as a Python float list, the
+    values of ``plan(t)[0]`` to the bit: the swing quintic's angle evaluated in floats
+    (:class:`QuinticPosition`), the lengths from the plan's own float lists where it has
+    them (TipPlan: no arrays), else from its arrays."""
+    if isinstance(plan, SwingPlan):
+        lengths, swing = _planned_lengths(plan.cylinders), QuinticPosition(plan.swing, 1)
+        return lambda t: lengths(t) + swing(t)
+    lists = getattr(plan, "lists", None)
+    if lists is not None:
+        return lambda t: lists(t)[0]
+    return lambda t: np.asarray(plan(t)[0], float).tolist()
+
+
+class QuinticPosition:
+    """The position of a quintic trajectory (:class:`twin.motion.trajectory.QuinticTrajectory`)
+    at t held at its ends, ``traj.evaluate(t)[0][:dims]``, to the bit, in Python floats:
+    eq. 4.8 in Horner form with the operations of
+    :func:`twin.motion.quintic.evaluate_coefficients`, position alone. ~1.5 us a call where
+    ``evaluate`` takes ~20 (position, speed and acceleration on numpy vectors): the recorder
+    calls it at every 1 ms sample."""
+
+    def __init__(self, traj: Any, dims: int) -> None:
+        t, p, v, a = traj.times, traj.points, traj.velocities, traj.accelerations
+        self._times = t.tolist()
+        self._first, self._last = p[0, :dims].tolist(), p[-1, :dims].tolist()
+        # per segment, per coordinate: a0..a5, as QuinticTrajectory computes them
+        self._coeffs = [quintic_coefficients(p[k], p[k + 1], t[k + 1] - t[k], v[k], v[k + 1],
+                                             a[k], a[k + 1])[:, :dims].T.tolist()
+                        for k in range(t.size - 1)]
+
+    def __call__(self, t: float) -> list[float]:
+        times = self._times
+        if t <= times[0]:
+            return list(self._first)
+        if t >= times[-1]:
+            return list(self._last)
+        k = bisect.bisect_right(times, t) - 1
+        h = t - times[k]
+        return [c0 + h * (c1 + h * (c2 + h * (c3 + h * (c4 + h * c5))))
+                for c0, c1, c2, c3, c4, c5 in self._coeffs[k]]
+
+
+class PlannedTip:
+    """The planned tip's x and z (m, working plane) of :meth:`twin.cosim.TipPlan.tip_reference`
+    at t, to the bit: the tip quintic's position (:class:`QuinticPosition`) in the
+    tip-space segments, tip_reference itself in the cylinder-space ones (~7 us)."""
+
+    def __init__(self, plan: TipPlan) -> None:
+        self.plan = plan
+        self._tip = QuinticPosition(plan.tip, 2)
+
+    def __call__(self, t: float) -> list[float]:
+        plan = self.plan
+        tc = min(max(t, plan.t0), plan.t1)
+        if plan.in_cylinder_space(tc):
+            planned = plan.tip_reference(tc)
+            return [float(planned[0]), float(planned[1])]
+        return self._tip(tc)
 
 
 def _attachments(model: Any) -> dict[str, tuple[str, bytes]]:
@@ -131,10 +202,18 @@ class RunRecorder:
         self.sections = model.sections  # the functions, and the swing with its drive
         self.joints = m.joint_names
         groups = list(model.loss_groups)
+        plan = trajectory_plan(model.operator)
+        #: the plan at a sample's time (/operator after the commands); None: a valve table
+        self._plan_at = None if plan is None else _planned_lengths(plan)
+        self._tip_plan = tip_plan_of(model.operator)
+        self._planned_tip = None if self._tip_plan is None else PlannedTip(self._tip_plan)
         self.topics = tp.excavator_topics(joints=self.joints, cylinders=self.functions,
                                           sections=self.sections, losses=groups,
                                           terrain_points=TERRAIN_POINTS,
-                                          swing_drive=model.swing_drive)
+                                          swing_drive=model.swing_drive,
+                                          planned=self.functions if plan is not None else (),
+                                          swing_planned=isinstance(plan, SwingPlan),
+                                          tip_planned=self._tip_plan is not None)
         override_meta, override_files = override_record(overrides or {})
         attachments = _attachments(model) | (extra_attachments or {}) | override_files
         s = model.settings
@@ -206,7 +285,9 @@ class RunRecorder:
         self._cylinder_block = slice(at[cylinders[0]].start, at[cylinders[-1]].stop)
         self._valve_block = slice(at[valves[0]].start, at[valves[-1]].stop)
         self._cylinder_anchors = row[self._cylinder_block].reshape(len(fs), -1)[:, 7:13]
-        self._operator_view = row[at[tp.OPERATOR]]
+        operator = row[at[tp.OPERATOR]]
+        commands = 2 * len(self.sections) + 1  # pilot pressures, engine speed: then the plan
+        self._operator_view, self._plan_view = operator[:commands], operator[commands:]
         self._energy_view = row[at[tp.ENERGY]]
 
     def _state_sources(self, fs: tuple[str, ...]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -263,6 +344,8 @@ class RunRecorder:
         self._cylinder_anchors[:] = np.array(self._anchor_views).reshape(-1, 6)
         self._soil_view[:] = self._soil(s, self._tip.translation)
         self._operator_view[:] = _operator(s.u[model.u_pilot], model.engine_speed)
+        if self._plan_at is not None:
+            self._plan_view[:] = self._plan(s)
         self._energy(s)
         terrain = self._terrain(s)
         if terrain is None:
@@ -298,6 +381,16 @@ class RunRecorder:
         cap = fill.bucket.heaped_capacity
         return (max(depth, 0.0), rake, beta, fx, fy, fz, *tip, fill.volume,
                 fill.loose_volume / cap if cap else 0.0, fill.dumped_mass)
+
+    def _plan(self, s: Any) -> list[float]:
+        """The plan at the sample's time: planned lengths (and swing angle), then for a
+        tip-space plan the planned tip (x, z in the working plane) and the tip's distance
+        from it, as the run summary's tip error (:func:`twin.cosim.plane_tip_error`)."""
+        row = self._plan_at(s.t)
+        if self._planned_tip is None:
+            return row
+        planned = self._planned_tip(s.t)
+        return row + [*planned, plane_tip_error(self.model.machine.tip_pose(s.mech.q), planned)]
 
     def _terrain(self, s: Any) -> tuple[np.ndarray, np.ndarray] | None:
         """The terrain profile (stations, heights; m) when due: at 10 Hz, if it changed."""

@@ -15,7 +15,7 @@ topic               schema                   content
 /valve/<section>    twin.ValveSectionState   spools, checks, pressures, port flows
 /soil               twin.SoilState           depth, angles, force, tip, fill, dumped
 /soil/terrain       twin.TerrainProfile      ground profile along the digging plane
-/operator           twin.OperatorCommand     pilot pressures, engine speed command
+/operator           twin.OperatorCommand     pilot pressures, engine speed, the plan
 /energy             twin.EnergyState         energy accumulators and losses
 /tf                 foxglove.FrameTransforms pose of every link (Foxglove 3D, Rerun)
 ==================  =======================  ===========================================
@@ -129,13 +129,30 @@ def terrain_topic(points: int) -> TopicSpec:
     ], doc="ground profile in the digging plane (the trench as it is cut)")
 
 
-def operator_topic(sections: Sequence[str]) -> TopicSpec:
-    """Pilot pressures per valve section and direction, plus the engine speed command."""
+def operator_topic(sections: Sequence[str], planned: Sequence[str] = (),
+                   swing_planned: bool = False, tip_planned: bool = False) -> TopicSpec:
+    """Pilot pressures per valve section and direction, plus the engine speed command; then
+    for a trajectory operator the plan at the sample's time: the planned length of each
+    cylinder in ``planned``, the planned swing angle (``swing_planned``), and for a plan in
+    bucket-tip space (``tip_planned``) the planned tip in the working plane and the tip's
+    distance from it (the run summary's ``tip_error_rms_m``/``tip_error_max_m`` figure)."""
     fields = []
     for s in sections:
         fields += [Field(f"p_pilot_{s}_a_pa", "Pa", f"pilot pressure, section {s}, port A"),
                    Field(f"p_pilot_{s}_b_pa", "Pa", f"pilot pressure, section {s}, port B")]
     fields.append(Field("engine_speed_cmd_rad_s", "rad/s", "engine speed command"))
+    # after the commands: a valve-table log (no plan) and a log from before the plan was
+    # logged read the same up to here
+    fields += [Field(f"l_plan_{c}_m", "m", f"planned pin-to-pin length, cylinder {c}")
+               for c in planned]
+    if swing_planned:
+        fields.append(Field("swing_plan_rad", "rad", "planned swing angle"))
+    if tip_planned:
+        fields += [Field("tip_plan_x_m", "m", "planned bucket tip, forward of the swing "
+                                              "axis in the working plane"),
+                   Field("tip_plan_z_m", "m", "planned bucket tip height, world frame"),
+                   Field("tip_error_m", "m", "distance in the working plane between the "
+                                             "bucket tip and the planned tip")]
     return TopicSpec("twin.OperatorCommand", fields, doc="operator commands")
 
 
@@ -158,16 +175,20 @@ def energy_topic(losses: Sequence[str], swing_drive: bool = False) -> TopicSpec:
 
 def excavator_topics(*, joints: Sequence[str], cylinders: Sequence[str],
                      sections: Sequence[str], losses: Sequence[str],
-                     terrain_points: int, swing_drive: bool = False) -> dict[str, TopicSpec]:
+                     terrain_points: int, swing_drive: bool = False,
+                     planned: Sequence[str] = (), swing_planned: bool = False,
+                     tip_planned: bool = False) -> dict[str, TopicSpec]:
     """All topics of a machine run (``/tf`` is added by the writer); ``swing_drive``: the
-    run's circuit has the swing drive."""
+    run's circuit has the swing drive; ``planned``, ``swing_planned``, ``tip_planned``: what
+    a trajectory operator's plan gives (:func:`operator_topic`)."""
     topics = {JOINTS: joint_states_topic(joints), PUMP: PUMP_STATE}
     topics |= {CYLINDER_PREFIX + c: CYLINDER for c in cylinders}
     topics |= {VALVE_PREFIX + s: VALVE_SECTION for s in sections}
     if swing_drive:
         topics[SWING_DRIVE] = SWING_DRIVE_STATE
     topics |= {SOIL: SOIL_STATE, TERRAIN: terrain_topic(terrain_points),
-               OPERATOR: operator_topic(sections), ENERGY: energy_topic(losses, swing_drive)}
+               OPERATOR: operator_topic(sections, planned, swing_planned, tip_planned),
+               ENERGY: energy_topic(losses, swing_drive)}
     return topics
 
 #: the log attachment with the values a run changed in its parameter files (by file: pump,
