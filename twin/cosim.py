@@ -57,7 +57,7 @@ from twin.hydraulics.circuit import (
 )
 from twin.hydraulics.cylinder import geometry_from_machine, machine_cylinder
 from twin.hydraulics.motor import SwingDrive, load_swing_drive_params, swing_drive_from
-from twin.mechanics.machine import Machine, MechState, TipPose, default_machine_toml
+from twin.mechanics.machine import Machine, MechState, default_machine_toml
 from twin.mechanics.machine_data import machine_data_schema
 from twin.motion.operator import (
     FlowGain,
@@ -1185,7 +1185,9 @@ class _Stats:
 
     def _tip_error(self, model: TwinModel, s: TwinState) -> None:
         """The distance (m) in the working plane between the tip and where the plan puts it."""
-        err = plane_tip_error(model.machine.tip_pose(s.mech.q), self.tip_plan.tip_reference(s.t))
+        pose = model.machine.tip_pose(s.mech.q)
+        err = plane_tip_error(pose.reach, float(pose.position[2]),
+                              self.tip_plan.tip_reference(s.t))
         self.tip_sq_sum += err * err
         self.tip_n += 1
         self.tip_max = max(self.tip_max, err)
@@ -1230,11 +1232,12 @@ class _Stats:
         return RunSummary(figures, groups, status)
 
 
-def plane_tip_error(pose: TipPose, planned: np.ndarray) -> float:
-    """The distance (m) in the working plane between the tip at ``pose`` and the planned tip
-    ``planned`` (x forward of the swing axis, z up: :meth:`TipPlan.tip_reference`); the run
-    summary's tip error and the log's ``/operator`` ``tip_error_m`` alike."""
-    return math.hypot(pose.reach - float(planned[0]), float(pose.position[2]) - float(planned[1]))
+def plane_tip_error(reach: float, z: float, planned: Sequence[float]) -> float:
+    """The distance (m) in the working plane between the tip, ``reach`` forward of the swing
+    axis (:attr:`twin.mechanics.machine.TipPose.reach`) at height ``z``, and the planned
+    tip ``planned`` (x forward of the swing axis, z up: :meth:`TipPlan.tip_reference`); the
+    run summary's tip error and the log's ``/operator`` ``tip_error_m`` alike."""
+    return math.hypot(reach - float(planned[0]), z - float(planned[1]))
 
 
 def tip_plan_of(operator: Any) -> TipPlan | None:

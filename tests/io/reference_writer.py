@@ -245,7 +245,8 @@ class ReferenceRecorder:
         if tip_plan is None:
             return lengths
         planned = tip_plan.tip_reference(s.t)
-        error = plane_tip_error(self.model.machine.tip_pose(s.mech.q), planned)
+        pose = self.model.machine.tip_pose(s.mech.q)
+        error = plane_tip_error(pose.reach, float(pose.position[2]), planned)
         return (*lengths, planned[0], planned[1], error)
 
     def _soil(self, s: Any) -> None:

@@ -122,3 +122,27 @@ def test_the_float_evaluation_of_the_plan_is_the_plans_to_the_bit(path: Path) ->
         swing = QuinticPosition(plan.swing, 1)
         for t in times:
             assert swing(min(max(t, t0), t1)) == [plan.swing_at(t)[0]], t
+
+
+def test_the_tip_error_is_measured_in_the_turned_working_plane(tmp_path: Path) -> None:
+    """The recorder takes the tip's reach from its own frame pass (the swing axis and the
+    plane's forward horizontal read through views of its placements): at a swing of 40 deg
+    and at 0 after it, what Machine.tip_pose gives, to the bit."""
+    from twin.cosim import initial_state, plane_tip_error
+
+    model = _model(SWING_DIG)
+    recorder = RunRecorder(tmp_path / "turned.mcap", model)
+    s = initial_state(model)
+    tip_plan = tip_plan_of(model.operator)
+    for swing_deg in (40.0, 0.0):
+        s.mech = model.machine.state_from_cylinders(model.operator.plan(0.5)[0][:3],
+                                                    math.radians(swing_deg))
+        s.t += 0.001
+        recorder(s)
+        pose = model.machine.tip_pose(s.mech.q)
+        planned = tip_plan.tip_reference(s.t)
+        assert pose.reach > 3.0 and abs(pose.position[1]) == pytest.approx(
+            pose.reach * math.sin(math.radians(swing_deg)))
+        assert recorder._plan_view[-1] == plane_tip_error(pose.reach, float(pose.position[2]),
+                                                          planned) > 0.0
+    recorder.close()

@@ -30,6 +30,7 @@ from twin.cosim import SwingPlan, TipPlan, plane_tip_error, tip_plan_of
 from twin.hydraulics.circuit import SWING
 from twin.io import topics as tp
 from twin.io.log import RunLogWriter
+from twin.mechanics.machine import plane_reach
 from twin.motion.operator import TrackingOperator
 from twin.motion.quintic import quintic_coefficients
 from twin.resources import data_path
@@ -254,6 +255,9 @@ class RunRecorder:
                               for cp in cylinders[:len(fs)]
                               for frame in (cp.barrel_frame, cp.rod_frame)]
         self._tip = placements[pm.getFrameId(m.tip_frame)]
+        # the swing axis and the working plane's forward horizontal, for the tip's reach
+        swing = self._pdata.oMi[pm.getJointId(m.swing_joint)]
+        self._swing_axis, self._forward = swing.translation, swing.rotation[:, 0]
         self._out_work = np.array([model.out_index[f"out.{f}.rod"] for f in fs], dtype=np.intp)
         self.e_cylinders = 0.0
         self._t_prev: float | None = None
@@ -390,7 +394,10 @@ class RunRecorder:
         if self._planned_tip is None:
             return row
         planned = self._planned_tip(s.t)
-        return row + [*planned, plane_tip_error(self.model.machine.tip_pose(s.mech.q), planned)]
+        # the tip from this sample's frame placements, as Machine.tip_pose has it
+        tip = self._tip.translation.tolist()
+        reach = plane_reach(tip, self._swing_axis.tolist(), self._forward.tolist())
+        return row + [*planned, plane_tip_error(reach, tip[2], planned)]
 
     def _terrain(self, s: Any) -> tuple[np.ndarray, np.ndarray] | None:
         """The terrain profile (stations, heights; m) when due: at 10 Hz, if it changed."""

@@ -101,6 +101,16 @@ class TipPose(NamedTuple):
     forward: np.ndarray | None = None
 
 
+def plane_reach(tip: Sequence[float], axis: Sequence[float], forward: Sequence[float]
+                ) -> float:
+    """The distance (m) of the world point ``tip`` forward of the swing axis (through the
+    world point ``axis``) along the working plane's forward horizontal ``forward`` (a unit
+    vector): its x in that plane (:attr:`TipPose.reach`). In Python floats: numpy's dot on
+    3-vectors costs ~3 us, and this runs at every macro step in the soil."""
+    (tx, ty, _), (ax, ay, _), (fx, fy, _) = tip, axis, forward
+    return (tx - ax) * fx + (ty - ay) * fy
+
+
 class Energy(NamedTuple):
     kinetic: float  # J
     potential: float  # J, gravity, zero at z = 0
@@ -472,11 +482,9 @@ class Machine:
         tip_view, joint_view, forward, axis_view = self._tip_views
         tip = tip_view.copy()
         along = tip - joint_view
-        # the reach in Python floats: numpy's dot on 3-vectors costs ~3 us a step here
-        (tx, ty, _), (ax, ay, _), (fx, fy, _) = (tip.tolist(), axis_view.tolist(),
-                                                 forward.tolist())
         return TipPose(tip, math.atan2(float(along[2]), float(along @ forward)),
-                       (tx - ax) * fx + (ty - ay) * fy, forward.copy())
+                       plane_reach(tip.tolist(), axis_view.tolist(), forward.tolist()),
+                       forward.copy())
 
     def loop_residual(self, q: ArrayLike) -> float:
         """Distance (m) between the two loop-closure frames, from frame kinematics."""
