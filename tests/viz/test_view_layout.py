@@ -280,3 +280,22 @@ def test_measured_pump_pressure_joins_both_views_of_the_simulated_one(tmp_path) 
     shown_in = [v.title for tab in plan.tabs for v in tab.views
                 if "plots/pump/p_s_bar/field" in v.extra_entities]
     assert shown_in == ["pump [bar]", "pump [bar]"]  # the overview's and the pump tab's
+
+
+def test_the_plan_on_operator_has_views_of_its_own() -> None:
+    """Planned lengths, planned tip and tip error each in a view (a tip error of
+    centimetres would be flat beside lengths of metres); the pilot pressures as before."""
+    from twin.io import topics as tp
+
+    spec = tp.operator_topic(["boom", "arm", "bucket", "swing"], planned=["boom", "arm"],
+                             swing_planned=True, tip_planned=True)
+    plan = plan_series({tp.OPERATOR: _Info(spec)})
+    views = {v.title: [c.label for c in v.channels] for v in _tab(plan, "operator").views}
+    assert views == {
+        "operator [bar]": [f"p_pilot_{s}_{p}_bar" for s in ("boom", "arm", "bucket", "swing")
+                           for p in "ab"],
+        "operator [rpm]": ["engine_speed_cmd_rpm"],
+        "operator planned lengths [mm]": ["l_plan_boom_mm", "l_plan_arm_mm"],
+        "operator [deg]": ["swing_plan_deg"],
+        "operator planned tip [mm]": ["tip_plan_x_mm", "tip_plan_z_mm"],
+        "operator tip error [mm]": ["tip_error_mm"]}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import subprocess
 import sys
@@ -239,3 +240,44 @@ def test_recording_from_a_subprocess_without_display(run_log: Path, tmp_path: Pa
                             capture_output=True, text=True, env=env, timeout=300)
     assert result.returncode == 0, result.stderr
     assert (tmp_path / "run.rrd").is_file() and "wrote" in result.stdout
+
+
+def test_the_planned_tip_is_drawn_beside_the_tip_in_the_turned_plane(tmp_path: Path) -> None:
+    """A tip-space plan's tip (/operator tip_plan_x_m, tip_plan_z_m: the working plane) is
+    a trail in the 3D view, in the plane the swing turned to, as far from the tip as the
+    logged tip error; the synthetic log of the other tests (no plan) has none."""
+    from twin.io import topics as tp
+    from twin.io.log import RunLogWriter
+
+    swing = math.radians(30.0)
+    forward = np.array([math.cos(swing), math.sin(swing), 0.0])
+    op = tp.operator_topic(["boom"], planned=["boom"], tip_planned=True)
+    joints = tp.joint_states_topic(["swing"])
+    log = tmp_path / "plan.mcap"
+    with RunLogWriter(log, topics={tp.SOIL: tp.SOIL_STATE, tp.OPERATOR: op,
+                                   tp.JOINTS: joints}) as w:
+        for k in range(5):
+            t, tip = 0.1 * k, 5.0 * forward + np.array([0.0, 0.0, -0.2])
+            soil = [0.0] * len(tp.SOIL_STATE.fields)
+            at = tp.SOIL_STATE.names.index("tip_x_m")
+            soil[at:at + 3] = tip.tolist()
+            w.write(tp.SOIL, t, soil)
+            w.write(tp.JOINTS, t, [swing, 0.0])
+            # planned: 3 cm further out and 4 cm higher, so 5 cm away
+            w.write(tp.OPERATOR, t, [0.0, 0.0, 157.0, 1.2, 5.03, -0.16, 0.05])
+    out = tmp_path / "plan.rrd"
+    contents = write_rrd(RunLog.open(log), out)
+    assert "world/soil/tip_plan" in contents.entities_3d
+    positions = [row for chunk in RrdReader(out).stream()
+                 if chunk.entity_path == "/world/soil/tip_plan" and not chunk.is_static
+                 for row in chunk.to_record_batch().column("Points3D:positions").to_pylist()]
+    assert len(positions) == 5
+    for (point,) in positions:
+        assert point == pytest.approx((5.03 * forward + [0.0, 0.0, -0.16]).tolist(), abs=1e-6)
+        assert np.linalg.norm(np.array(point) - tip) == pytest.approx(0.05, abs=1e-6)
+
+
+def test_a_log_without_a_plan_draws_no_planned_tip(rrd: tuple[Path, object]) -> None:
+    path, contents = rrd
+    assert "/world/soil/tip_plan" not in _rows(path)[0]
+    assert not any(e.endswith("tip_plan") for e in contents.entities_3d)

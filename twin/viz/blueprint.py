@@ -45,7 +45,9 @@ PLOT_UNIT = {("cylinder", "N"): "kN", ("soil", "N"): "kN", ("soil", "m3"): "l",
              ("joints", "rad/s"): "deg/s"}
 
 #: (topic, field prefix) -> a view of its own for those fields, beside the one per unit
-VIEW_GROUPS = {("energy", "e_loss_"): "losses"}
+#: (the plan on /operator: a tip error of centimetres would be flat beside metres)
+VIEW_GROUPS = {("energy", "e_loss_"): "losses", ("operator", "l_plan_"): "planned lengths",
+               ("operator", "tip_plan_"): "planned tip", ("operator", "tip_error"): "tip error"}
 
 #: the overview tab: (view title, [(topic pattern, field without its unit suffix)])
 OVERVIEW: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = (
@@ -270,9 +272,9 @@ def build_blueprint(plan: SeriesPlan, *, has_3d: bool, eye: Eye | None = None,
         eye_controls=eye_controls,
         # the URDF loader logs boxes without a fill mode: Rerun would draw wireframes
         defaults=[rr.Boxes3D.from_fields(fill_mode=rr.components.FillMode.Solid)],
-        overrides={f"/{WORLD}/soil/tip_path": rrb.VisibleTimeRanges(
+        overrides={f"/{WORLD}/soil/{trail}": rrb.VisibleTimeRanges(
             timeline=TIMELINE, start=rrb.TimeRangeBoundary.infinite(),
-            end=rrb.TimeRangeBoundary.cursor_relative())})
+            end=rrb.TimeRangeBoundary.cursor_relative()) for trail in ("tip_path", "tip_plan")})
     return rrb.Blueprint(rrb.Horizontal(machine, plots, column_shares=[1, 1]),
                          collapse_panels=True)
 

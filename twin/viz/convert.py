@@ -25,6 +25,7 @@ from twin.viz.recording import (
     log_series,
     log_soil,
     log_terrain,
+    log_tip_plan,
     log_world_frame,
     scene_bounds,
 )
@@ -75,6 +76,7 @@ def write_rrd(log: RunLog, out: Path, *, field: FieldLog | None = None,
                 p_max = log_cylinders(rec, series, rate_3d_hz, contents,
                                       log_cylinder_geometry(log, contents))
                 f_max = log_soil(rec, series, rate_3d_hz, contents)
+                log_tip_plan(rec, series, rate_3d_hz, contents)
                 log_terrain(rec, series, contents)
             rec.log("run", rr.TextDocument(_run_text(log, p_max, f_max, contents),
                                            media_type=rr.MediaType.MARKDOWN), static=True)

@@ -45,6 +45,7 @@ from twin.io.topics import (
     ANCHOR_B,
     CYLINDER_PREFIX,
     JOINTS,
+    OPERATOR,
     PARAMETER_OVERRIDES,
     SOIL,
     TERRAIN,
@@ -379,6 +380,46 @@ def log_soil(rec: rr.RecordingStream, series: dict[str, TimeSeries], rate_3d_hz:
         origins=origins, vectors=force * scale).partition([1] * keep.size))
     contents.entities_3d.append(arrow)
     return f_ref
+
+
+#: colour of the planned tip's trail (the actual tip's is white)
+TIP_PLAN_RGB = (80, 220, 120)
+
+
+def planned_tip_world(tip: np.ndarray, swing: np.ndarray, plan_x: np.ndarray,
+                      plan_z: np.ndarray) -> np.ndarray:
+    """The planned tip (n x 3, world) in the working plane of the actual ``tip`` (n x 3):
+    moved from the tip along the plane's forward horizontal (the swing angle ``swing``,
+    rad) to the planned reach ``plan_x`` and vertically to ``plan_z`` (m). The tip's reach
+    is measured from the swing axis, on the world's vertical through the origin; so the
+    drawn distance is the logged ``tip_error_m``."""
+    forward = np.stack([np.cos(swing), np.sin(swing), np.zeros_like(swing)], axis=1)
+    reach = np.einsum("ij,ij->i", tip, forward)
+    out = tip + (plan_x - reach)[:, None] * forward
+    out[:, 2] = plan_z
+    return out
+
+
+def log_tip_plan(rec: rr.RecordingStream, series: dict[str, TimeSeries], rate_3d_hz: float,
+                 contents: RecordingContents) -> None:
+    """The planned tip of a tip-space plan (``/operator`` tip_plan_x_m, tip_plan_z_m) as a
+    green trail beside the tip path, from the start up to the time cursor; nothing for a
+    log without it (valve tables, other plans, logs from before it was logged)."""
+    soil, op = series.get(SOIL), series.get(OPERATOR)
+    if soil is None or op is None or op.time.size == 0 or not all(n in soil for n in TIP) \
+            or not all(n in op for n in ("tip_plan_x_m", "tip_plan_z_m")):
+        return
+    keep = decimation(soil.time, rate_3d_hz)
+    t = soil.time[keep]
+    tip = np.stack([soil[n][keep] for n in TIP], axis=1)
+    planned = planned_tip_world(tip, swing_at(series, t), np.interp(t, op.time, op["tip_plan_x_m"]),
+                                np.interp(t, op.time, op["tip_plan_z_m"]))
+    path = f"{WORLD}/soil/tip_plan"
+    _in_world(rec, path)
+    rec.log(path, rr.Points3D.from_fields(radii=0.015, colors=[TIP_PLAN_RGB]), static=True)
+    rec.send_columns(path, indexes=sim_time(t),
+                     columns=rr.Points3D.columns(positions=planned).partition([1] * keep.size))
+    contents.entities_3d.append(path)
 
 
 def arrow_force(f_n: np.ndarray) -> float:
