@@ -277,6 +277,35 @@ def test_a_log_from_before_the_dumped_mass_was_logged_has_no_dumped_figure(tmp_p
     assert figs["fill_final_m3"] == pytest.approx(0.04) and "dumped_kg" not in figs
 
 
+def test_the_report_of_a_dig_gives_the_tip_error_of_its_summary(tmp_path, capsys):
+    """A tip-space plan's log has /operator tip_error_m: the report's RMS and largest tip
+    error from it (every 1 ms sample) are the run summary's (every 10 ms) within 2 mm,
+    and the motion plot draws it."""
+    from twin.cosim import TwinModel, simulate
+    from twin.io.sim_log import RunRecorder
+    from twin.scenario import load_scenario
+
+    dig = bundled_path("scenarios", "dig-clay-1500rpm.toml")
+    model = TwinModel.from_scenario(load_scenario(dig), str(dig), compile=False)
+    log = tmp_path / "dig.mcap"
+    recorder = RunRecorder(log, model)
+    _, summary = simulate(model, on_sample=recorder, duration=2.0)
+    recorder.close()
+    report = _report_json(["report", str(log), "-o", str(tmp_path / "rep")], capsys)
+    figs = report["figures"]
+    for key in ("tip_error_rms_m", "tip_error_max_m"):
+        assert figs[key] == pytest.approx(summary.figures[key], abs=2e-3), key
+        assert 0.0 < figs[key] < 0.2  # m: the first 2 s, the tip entering the soil
+    assert "<th>tip_error_rms_m</th>" in (tmp_path / "rep" / "index.html").read_text()
+    assert str(tmp_path / "rep" / "motion.png") in report["files"]
+
+
+def test_a_log_without_a_plan_has_no_tip_error_figure(table_report):
+    """A valve table (or a log from before the plan was logged) has no tip_error_m."""
+    _, data = table_report
+    assert not any(k.startswith("tip_error") for k in data["figures"])
+
+
 def test_an_earlier_report_is_kept_without_force(tmp_path, capsys):
     log = write_pump_and_boom(tmp_path / "pump.mcap", [17.0, 18.0], [0.0, 0.01])
     out = tmp_path / "rep"

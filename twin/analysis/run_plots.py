@@ -121,11 +121,14 @@ def motion_png(ch: RunChannels, marks: PumpMarks, path: Any) -> None:
             for sign in (1, -1):
                 ax.axhline(sign * MOVING_SPEED_M_S / MM, color="grey", ls=":", lw=0.8)
 
-        panels += [("cylinder lengths", "length [mm]", _per_cylinder(ch, "length_m", MM)),
+        panels += [(_lengths_title(ch), "length [mm]", _lengths(ch)),
                    (f"cylinder speeds (dotted: ±{MOVING_SPEED_M_S / MM:g} mm/s, moving)",
                     "speed [mm/s]", speeds)]
     if ch.operator is not None:
         panels.append(("pilot pressures, a - b", "pressure [bar]", _signed_pilots(ch.operator)))
+        if "tip_error_m" in ch.operator:
+            panels.append(("tip error against the plan (working plane)", "error [mm]",
+                           _lines(ch.operator, {"tip_error_m": "tip"}, MM)))
     if ch.valves:
         def spools(ax: Any) -> None:
             for section, s in ch.valves.items():
@@ -133,6 +136,32 @@ def motion_png(ch: RunChannels, marks: PumpMarks, path: Any) -> None:
 
         panels.append(("main-spool positions", "x [mm]", spools))
     _save(panels, path, "Motion", columns=2)
+
+
+def _planned(ch: RunChannels) -> dict[str, str]:
+    """Cylinder -> its planned length on /operator (a trajectory operator's log)."""
+    op = ch.operator
+    return {} if op is None else {c: f"l_plan_{c}_m" for c in ch.cylinders
+                                  if f"l_plan_{c}_m" in op}
+
+
+def _lengths_title(ch: RunChannels) -> str:
+    return "cylinder lengths (dashed: planned)" if _planned(ch) else "cylinder lengths"
+
+
+def _lengths(ch: RunChannels) -> Callable[[Any], None]:
+    """The cylinder lengths, and a trajectory operator's planned lengths dashed in the
+    same colours."""
+    planned = _planned(ch)
+
+    def draw(ax: Any) -> None:
+        for cyl, s in ch.cylinders.items():
+            line, = ax.plot(s.time, s["length_m"] / MM, lw=1.0, label=cyl)
+            if cyl in planned:
+                op = ch.operator
+                ax.plot(op.time, op[planned[cyl]] / MM, lw=0.8, ls="--",
+                        color=line.get_color())
+    return draw
 
 
 def _signed_pilots(operator: TimeSeries) -> Callable[[Any], None]:

@@ -298,7 +298,24 @@ def figures(ch: RunChannels, marks: PumpMarks) -> dict[str, float | int | None]:
         if "dumped_kg" in ch.soil:  # logs from before it was logged have none
             dumped = ch.soil["dumped_kg"]
             out["dumped_kg"] = float(dumped[-1] - dumped[0])  # over the log, as the energies
+    if ch.operator is not None:
+        out |= tip_error_figures(ch.operator)
     return out
+
+
+def tip_error_figures(operator: TimeSeries) -> dict[str, float]:
+    """RMS and largest tip error against a tip-space plan (m), over every logged sample of
+    ``/operator`` ``tip_error_m`` (the run summary takes every 10th step: they agree to
+    well under a millimetre at 1 kHz); none for a log without it (valve tables, joint- or
+    cylinder-space plans, logs from before it was logged)."""
+    if "tip_error_m" not in operator:
+        return {}
+    error = operator["tip_error_m"]
+    error = error[np.isfinite(error)]
+    if not error.size:
+        return {}
+    return {"tip_error_rms_m": float(np.sqrt(np.mean(error * error))),
+            "tip_error_max_m": float(error.max())}
 
 
 def loss_groups(energy: TimeSeries) -> list[str]:
