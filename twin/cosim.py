@@ -1186,8 +1186,8 @@ class _Stats:
     def _tip_error(self, model: TwinModel, s: TwinState) -> None:
         """The distance (m) in the working plane between the tip and where the plan puts it."""
         pose = model.machine.tip_pose(s.mech.q)
-        ref = self.tip_plan.tip_reference(s.t)
-        err = math.hypot(pose.reach - float(ref[0]), float(pose.position[2]) - float(ref[1]))
+        err = plane_tip_error(pose.reach, float(pose.position[2]),
+                              self.tip_plan.tip_reference(s.t))
         self.tip_sq_sum += err * err
         self.tip_n += 1
         self.tip_max = max(self.tip_max, err)
@@ -1230,6 +1230,14 @@ class _Stats:
         figures |= {"bucket_dumped_m3": dumped, "bucket_dumped_kg": dumped_kg}
         figures |= fuel_figures(model.fuel, e.fuel, e.shaft, s.t, cycle, dumped, dumped_kg)
         return RunSummary(figures, groups, status)
+
+
+def plane_tip_error(reach: float, z: float, planned: Sequence[float]) -> float:
+    """The distance (m) in the working plane between the tip, ``reach`` forward of the swing
+    axis (:attr:`twin.mechanics.machine.TipPose.reach`) at height ``z``, and the planned
+    tip ``planned`` (x forward of the swing axis, z up: :meth:`TipPlan.tip_reference`); the
+    run summary's tip error and the log's ``/operator`` ``tip_error_m`` alike."""
+    return math.hypot(reach - float(planned[0]), z - float(planned[1]))
 
 
 def tip_plan_of(operator: Any) -> TipPlan | None:
