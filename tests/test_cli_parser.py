@@ -116,3 +116,11 @@ def test_an_empty_input_path_is_refused_before_any_work(argv, argument, capsys, 
     assert captured.err == (f"{prog}: argument {argument}: an empty path "
                             "(expected a file name)\n")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_an_empty_rig_name_is_refused_not_read_as_no_name(capsys):
+    """Review: ``twin bench "$RIG"`` with RIG unset listed the rigs and exited 0."""
+    assert exit_status(["bench", ""]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err.count("\n") == 1 and "unknown rig ''" in captured.err

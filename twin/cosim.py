@@ -689,7 +689,8 @@ class TipPlan:
     cylinder-space move between the same poses."""
 
     def __init__(self, machine: Machine, tip: QuinticTrajectory, file: str | None,
-                 cylinder_segments: Sequence[int] = ()) -> None:
+                 cylinder_segments: Sequence[int] = (),
+                 via_lengths: np.ndarray | None = None) -> None:
         from scipy.interpolate import CubicSpline  # noqa: PLC0415
         n = max(2, int(math.ceil((tip.t_end - tip.t_start) * TIP_PLAN_RATE_HZ)) + 1)
         ts = np.linspace(tip.t_start, tip.t_end, n)
@@ -698,11 +699,13 @@ class TipPlan:
         self.machine = machine
         self.cylinder_segments = frozenset(int(k) for k in cylinder_segments)
         self.cylinders = (cylinder_segments_trajectory(machine, tip, self.cylinder_segments,
-                                                       file)
+                                                       file, via_lengths)
                           if self.cylinder_segments else None)
         lengths = np.array([self._lengths_at(t, file) for t in ts])
         spline = CubicSpline(ts, lengths, axis=0, bc_type="clamped")
-        self._tip_of_cylinders: Any = None  # built on the first tip_reference that needs it
+        # the planned tip of the cylinder-space segments (~0.2 s for the bundled dig's four):
+        # built here, not inside a run, whose summary and log both need it
+        self._tip_of_cylinders = self._tip_splines()
         # the pieces' polynomial coefficients, evaluated by hand every macro step (scipy's
         # PPoly call costs ~7 us of argument handling per evaluation), in Python floats:
         # per piece, per cylinder (c3, c2, c1, c0). The same operations as numpy's on the
@@ -757,12 +760,10 @@ class TipPlan:
     def tip_reference(self, t: float) -> np.ndarray:
         """Planned (x, z, bucket angle) at t: the tip quintic, or in a cylinder-space
         segment the tip where the planned cylinder lengths put it (forward kinematics at
-        ``TIP_PLAN_RATE_HZ``, joined by a cubic spline, built on the first call)."""
+        ``TIP_PLAN_RATE_HZ``, joined by a cubic spline)."""
         tc = min(max(t, self.t0), self.t1)
         if self.cylinders is None or not self.in_cylinder_space(tc):
             return self.tip.evaluate(tc)[0]
-        if self._tip_of_cylinders is None:
-            self._tip_of_cylinders = self._tip_splines()
         return self._tip_of_cylinders[self.segment(tc)](tc)
 
     def _tip_splines(self) -> dict[int, Any]:
@@ -788,18 +789,19 @@ class TipPlan:
 
 
 def cylinder_segments_trajectory(machine: Machine, tip: QuinticTrajectory,
-                                 segments: frozenset[int], file: str | None
-                                 ) -> QuinticTrajectory:
+                                 segments: frozenset[int], file: str | None,
+                                 via_lengths: np.ndarray | None = None) -> QuinticTrajectory:
     """Cylinder-length quintics (eq. 4.8, m) through the IK of the tip via points, for the
     segments ``segments`` of ``tip``. Where such a segment meets a tip-space one, its end
     takes the tip quintic's cylinder speed and acceleration there (chain rule through the
     IK, :class:`twin.motion.trajectory.TipSpaceTrajectory`), so the plan stays C2; between
     two cylinder-space segments the via speed follows the usual heuristic (zero where the
     cylinder reverses, else the mean slope; Biagiotti & Melchiorri 2008, ch. 4), with zero
-    acceleration; the path's ends are at rest."""
+    acceleration; the path's ends are at rest. ``via_lengths``: the IK of the via points
+    (m), when the caller has solved it already."""
     times, pts = tip.times, tip.points
-    lengths = np.array([tip_to_cylinders(machine, *row, file, f"operator.via[{i + 1}]")
-                        for i, row in enumerate(pts)])
+    lengths = (via_point_lengths(machine, pts, file) if via_lengths is None
+               else np.array(via_lengths, dtype=float))
     speeds = heuristic_via_velocities(times, lengths)
     accels = np.zeros_like(lengths)
     mapped = TipSpaceTrajectory(tip, lambda x, z, a: tip_to_cylinders(
@@ -813,11 +815,17 @@ def cylinder_segments_trajectory(machine: Machine, tip: QuinticTrajectory,
 def tip_space_plan(machine: Machine, op: Any, file: str | None) -> TipPlan:
     times = [v.t_s for v in op.via]
     pts = np.array([[v.x_m, v.z_m, v.bucket_angle_deg * DEG] for v in op.via])
-    for i, row in enumerate(pts):  # every via point must be reachable: say which one is not
-        tip_to_cylinders(machine, *row, file, f"operator.via[{i + 1}]")
+    lengths = via_point_lengths(machine, pts, file)  # every via point must be reachable
     # via point k + 1's `interpolate` says how segment k (from via point k) is planned
     cylinder_segments = [k for k, v in enumerate(op.via[1:]) if v.interpolate == "cylinder"]
-    return TipPlan(machine, QuinticTrajectory(times, pts), file, cylinder_segments)
+    return TipPlan(machine, QuinticTrajectory(times, pts), file, cylinder_segments, lengths)
+
+
+def via_point_lengths(machine: Machine, tips: np.ndarray, file: str | None) -> np.ndarray:
+    """The cylinder lengths (m) of each tip via point (x, z, bucket angle rows), or the
+    one-line error that names the via point out of reach."""
+    return np.array([tip_to_cylinders(machine, *row, file, f"operator.via[{i + 1}]")
+                     for i, row in enumerate(tips)])
 
 
 def tip_to_cylinders(machine: Machine, x: float, z: float, bucket_angle: float,

@@ -188,9 +188,9 @@ def test_imported_mcap_as_measured(tmp_path, capsys):
     (["M", "M", "--offset", "soon"], ["--offset", "auto or a number"]),
     (["M", "M", "--channels", "x_arm"], ["--channels", "no channel 'x_arm' in", "nor in"]),
     # a traceback each: 112 GiB asked for, TypeError while printing, OverflowError
-    (["M", "M", "--dt", "1e-9"], ["--dt", "4.9e+08 points", "at least 9.8e-08 s"]),
-    (["M", "M", "--dt", "inf"], ["--dt", "inf s", "finite"]),
-    (["M", "M", "--dt", "-0.01"], ["--dt", "> 0"]),
+    (["M", "M", "--dt", "1e-9"], ["--dt: a 1e-09 s grid", "4.9e+08 points", "at least 9.8e-08 s"]),
+    (["M", "M", "--dt", "inf"], ["--dt: inf s", "finite"]),
+    (["M", "M", "--dt", "-0.01"], ["--dt: -0.01 s", "> 0"]),
     (["M", "M", "--dt-s", "1e-9"], ["--dt-s: a 1e-09 s grid", "4.9e+08 points"]),
     (["M", "M", "--dt-s", "-0.01"], ["--dt-s: -0.01 s", "> 0"]),
     (["M", "M", "--max-lag", "inf"], ["--max-lag", "finite"]),
@@ -305,7 +305,7 @@ def test_truncated_run_log_with_recover(tmp_path, capsys):
 
 @pytest.mark.parametrize("extra, words", [
     (["--report", "REPORT"], "a report is already here"),
-    (["--dt", "nan"], "--dt"),
+    (["--dt", "nan"], "--dt: nan s"),
     (["--max-lag", "0"], "--max-lag"),
 ])
 def test_cheap_checks_come_before_the_logs_are_read(tmp_path, capsys, monkeypatch, extra, words):

@@ -40,14 +40,22 @@ def test_the_plan_check_names_where_a_tip_space_lift_and_dump_asks_too_much(tmp_
     """The bundled clay dig planned as a tip-space quintic throughout: turning the bucket
     through 150 deg while the tip rises, the arm reverses inside the lift-to-dump segment
     and the plan asks the pump 175 l/min of its 126 at 1500 r/min (12.6-14.1 s)."""
-    tip_only = tmp_path / "tip-only.toml"
-    tip_only.write_text(DIG.read_text().replace('interpolate = "cylinder"\n', ""))
+    tip_only = _tip_space_throughout(tmp_path)
     assert main(["run", str(tip_only), "-o", str(tmp_path / "r.mcap"), "--duration-s",
                  "0.05", "--json"]) == 0
     fig = json.loads(capsys.readouterr().out)
     pump = [e for e in fig["plan_excess"] if e["function"] == "pump"]
     assert len(pump) == 1 and pump[0]["reach_lpm"] == pytest.approx(84 * 1500 / 1000)
     assert 12.0 < pump[0]["t_peak_s"] < 14.5 and pump[0]["asked_lpm"] > 150
+
+
+def _tip_space_throughout(tmp_path):
+    """The bundled clay dig with every segment a tip-space quintic (no ``interpolate``)."""
+    text = DIG.read_text()
+    assert 'interpolate = "cylinder"\n' in text
+    path = tmp_path / "tip-only.toml"
+    path.write_text(text.replace('interpolate = "cylinder"\n', ""))
+    return path
 
 
 def _bad(tmp_path, text_from, old, new):
@@ -316,8 +324,7 @@ def test_json_of_a_diverged_run_is_its_figures_so_far(tmp_path, capsys):
 def test_json_of_a_diverged_run_has_its_plan_excess(tmp_path, capsys):
     """The diverged run's JSON had its figures but not plan_excess, which the completed
     run's has (audit): the plan check does not depend on how far the run got."""
-    tip_only = tmp_path / "tip-only.toml"  # the plan with a pump excess (test above)
-    tip_only.write_text(DIG.read_text().replace('interpolate = "cylinder"\n', ""))
+    tip_only = _tip_space_throughout(tmp_path)  # the plan with a pump excess (test above)
     argv = ["run", str(tip_only), "--no-log", "--json", "--duration-s", "0.05",
             "--set", "run.divergence_pressure_bar=25"]  # below the standby pressure
     assert main(argv) == 3

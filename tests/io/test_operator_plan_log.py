@@ -110,8 +110,8 @@ def test_a_valve_table_logs_its_commands_alone(tmp_path: Path) -> None:
 def test_the_float_evaluation_of_the_plan_is_the_plans_to_the_bit(path: Path) -> None:
     """The recorder's planned tip and swing (Python floats, position alone) are
     tip_reference's and swing_at's, in every segment, at its ends and beyond them."""
-    plan = _model(path).operator.plan
-    tip_plan = tip_plan_of(_model(path).operator)
+    model = _model(path)
+    plan, tip_plan = model.operator.plan, tip_plan_of(model.operator)
     fast_tip = PlannedTip(tip_plan)
     t0, t1 = tip_plan.t0, tip_plan.t1
     times = [t0 - 1.0, t0, *np.linspace(t0, t1, 997).tolist(), t1, t1 + 1.0,

@@ -261,7 +261,7 @@ def _print_list(as_json: bool) -> None:
 
 def run_cli(args: argparse.Namespace) -> int:
     """Execute ``twin bench``: list rigs, or run one and print its result."""
-    if args.list or not args.name:
+    if args.list or args.name is None:  # an empty name ("$RIG" unset) is refused below
         _print_list(as_json=args.json)
         return 0
     spec = get_rig(args.name)

@@ -290,7 +290,7 @@ class RunRecorder:
         self._valve_block = slice(at[valves[0]].start, at[valves[-1]].stop)
         self._cylinder_anchors = row[self._cylinder_block].reshape(len(fs), -1)[:, 7:13]
         operator = row[at[tp.OPERATOR]]
-        commands = 2 * len(self.sections) + 1  # pilot pressures, engine speed: then the plan
+        commands = len(tp.operator_topic(self.sections).fields)  # then the plan
         self._operator_view, self._plan_view = operator[:commands], operator[commands:]
         self._energy_view = row[at[tp.ENERGY]]
 

@@ -543,11 +543,11 @@ class Machine:
         free = [i for i in range(self._model.nv) if i != self._swing_iq]
         q = self._q_ref.copy() if start is None else np.array(start, dtype=float)
         q[self._swing_iq] = swing
-        start = self.cylinder_lengths(q)
-        steps = max(1, math.ceil(float(np.max(np.abs(target - start))) / 0.02))
+        l0 = self.cylinder_lengths(q)
+        steps = max(1, math.ceil(float(np.max(np.abs(target - l0))) / 0.02))
         res = math.inf
         for s in range(1, steps + 1):
-            goal = start + (target - start) * (s / steps)
+            goal = l0 + (target - l0) * (s / steps)
             for _ in range(30):
                 lengths_now, _, g = self._cylinder_geometry(q)
                 e, jc = closure_error_and_jacobian(self._model, self._kin, self._loop, q)

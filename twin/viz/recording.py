@@ -361,12 +361,7 @@ def log_soil(rec: rr.RecordingStream, series: dict[str, TimeSeries], rate_3d_hz:
     keep = decimation(ts.time, rate_3d_hz)
     tip = np.stack([ts[n][keep] for n in TIP], axis=1)
     t = ts.time[keep]
-    path = f"{WORLD}/soil/tip_path"
-    _in_world(rec, path)
-    rec.log(path, rr.Points3D.from_fields(radii=0.015, colors=[250, 250, 250]), static=True)
-    rec.send_columns(path, indexes=sim_time(t),
-                     columns=rr.Points3D.columns(positions=tip).partition([1] * keep.size))
-    contents.entities_3d.append(path)
+    _log_trail(rec, f"{WORLD}/soil/tip_path", t, tip, (250, 250, 250), contents)
     if not all(n in ts for n in TIP_FORCE):
         return 0.0
     force = np.stack([ts[n][keep] for n in TIP_FORCE], axis=1)
@@ -414,11 +409,16 @@ def log_tip_plan(rec: rr.RecordingStream, series: dict[str, TimeSeries], rate_3d
     tip = np.stack([soil[n][keep] for n in TIP], axis=1)
     planned = planned_tip_world(tip, swing_at(series, t), np.interp(t, op.time, op["tip_plan_x_m"]),
                                 np.interp(t, op.time, op["tip_plan_z_m"]))
-    path = f"{WORLD}/soil/tip_plan"
+    _log_trail(rec, f"{WORLD}/soil/tip_plan", t, planned, TIP_PLAN_RGB, contents)
+
+
+def _log_trail(rec: rr.RecordingStream, path: str, t: np.ndarray, positions: np.ndarray,
+               rgb: tuple[int, int, int], contents: RecordingContents) -> None:
+    """Points (n x 3, world) that appear one per time in ``t`` (s) and stay: a trail."""
     _in_world(rec, path)
-    rec.log(path, rr.Points3D.from_fields(radii=0.015, colors=[TIP_PLAN_RGB]), static=True)
+    rec.log(path, rr.Points3D.from_fields(radii=0.015, colors=[rgb]), static=True)
     rec.send_columns(path, indexes=sim_time(t),
-                     columns=rr.Points3D.columns(positions=planned).partition([1] * keep.size))
+                     columns=rr.Points3D.columns(positions=positions).partition([1] * t.size))
     contents.entities_3d.append(path)
 
 
