@@ -766,6 +766,15 @@ class TipPlan:
             return self.tip.evaluate(tc)[0]
         return self._tip_of_cylinders[self.segment(tc)](tc)
 
+    def tip_xz(self, t: float) -> list[float]:
+        """``tip_reference(t)[:2]`` (the planned tip's x, z in m) to the bit, as Python
+        floats: the run's summary and its log ask it every 10th step and every sample."""
+        tc = min(max(t, self.t0), self.t1)
+        if self.cylinders is None or not self.in_cylinder_space(tc):
+            return self.tip.position(tc, 2)
+        planned = self._tip_of_cylinders[self.segment(tc)](tc)
+        return [float(planned[0]), float(planned[1])]
+
     def _tip_splines(self) -> dict[int, Any]:
         from scipy.interpolate import CubicSpline  # noqa: PLC0415
         times = self.tip.times
@@ -1194,8 +1203,7 @@ class _Stats:
     def _tip_error(self, model: TwinModel, s: TwinState) -> None:
         """The distance (m) in the working plane between the tip and where the plan puts it."""
         pose = model.machine.tip_pose(s.mech.q)
-        err = plane_tip_error(pose.reach, float(pose.position[2]),
-                              self.tip_plan.tip_reference(s.t))
+        err = plane_tip_error(pose.reach, float(pose.position[2]), self.tip_plan.tip_xz(s.t))
         self.tip_sq_sum += err * err
         self.tip_n += 1
         self.tip_max = max(self.tip_max, err)

@@ -14,7 +14,7 @@ import pytest
 from twin.cosim import TwinModel, simulate, tip_plan_of
 from twin.io import topics
 from twin.io.reader import RunLog
-from twin.io.sim_log import PlannedTip, QuinticPosition, RunRecorder
+from twin.io.sim_log import RunRecorder
 from twin.resources import bundled_path
 from twin.scenario import load_scenario
 
@@ -112,16 +112,14 @@ def test_the_float_evaluation_of_the_plan_is_the_plans_to_the_bit(path: Path) ->
     tip_reference's and swing_at's, in every segment, at its ends and beyond them."""
     model = _model(path)
     plan, tip_plan = model.operator.plan, tip_plan_of(model.operator)
-    fast_tip = PlannedTip(tip_plan)
     t0, t1 = tip_plan.t0, tip_plan.t1
     times = [t0 - 1.0, t0, *np.linspace(t0, t1, 997).tolist(), t1, t1 + 1.0,
              *tip_plan.tip.times.tolist()]
     for t in times:
-        assert fast_tip(t) == tip_plan.tip_reference(t)[:2].tolist(), t
+        assert tip_plan.tip_xz(t) == tip_plan.tip_reference(t)[:2].tolist(), t
     if path == SWING_DIG:
-        swing = QuinticPosition(plan.swing, 1)
         for t in times:
-            assert swing(min(max(t, t0), t1)) == [plan.swing_at(t)[0]], t
+            assert plan.swing.position(min(max(t, t0), t1), 1) == [plan.swing_at(t)[0]], t
 
 
 def test_the_tip_error_is_measured_in_the_turned_working_plane(tmp_path: Path) -> None:

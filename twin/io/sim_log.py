@@ -16,7 +16,6 @@ bucket tip and ``/tf``. The values are bit for bit those of gathering them one b
 
 from __future__ import annotations
 
-import bisect
 import hashlib
 import shlex
 from collections.abc import Callable, Mapping
@@ -26,13 +25,12 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from twin.cosim import SwingPlan, TipPlan, plane_tip_error, tip_plan_of
+from twin.cosim import SwingPlan, plane_tip_error, tip_plan_of
 from twin.hydraulics.circuit import SWING
 from twin.io import topics as tp
 from twin.io.log import RunLogWriter
 from twin.mechanics.machine import plane_reach
 from twin.motion.operator import TrackingOperator
-from twin.motion.quintic import quintic_coefficients
 from twin.resources import data_path
 from twin.scenario import parameter_overrides_of
 
@@ -79,62 +77,15 @@ def trajectory_plan(operator: Any) -> Any | None:
 def _planned_lengths(plan: Any) -> Callable[[float], list[float]]:
     """``t -> planned lengths (m), then the swing angle (rad)`` as a Python float list, the
     values of ``plan(t)[0]`` to the bit: the swing quintic's angle evaluated in floats
-    (:class:`QuinticPosition`), the lengths from the plan's own float lists where it has
-    them (TipPlan: no arrays), else from its arrays."""
+    (:meth:`QuinticTrajectory.position`), the lengths from the plan's own float lists where
+    it has them (TipPlan: no arrays), else from its arrays."""
     if isinstance(plan, SwingPlan):
-        lengths, swing = _planned_lengths(plan.cylinders), QuinticPosition(plan.swing, 1)
-        return lambda t: lengths(t) + swing(t)
+        lengths, swing = _planned_lengths(plan.cylinders), plan.swing.position
+        return lambda t: lengths(t) + swing(t, 1)
     lists = getattr(plan, "lists", None)
     if lists is not None:
         return lambda t: lists(t)[0]
     return lambda t: np.asarray(plan(t)[0], float).tolist()
-
-
-class QuinticPosition:
-    """The position of a quintic trajectory (:class:`twin.motion.trajectory.QuinticTrajectory`)
-    at t held at its ends, ``traj.evaluate(t)[0][:dims]``, to the bit, in Python floats:
-    eq. 4.8 in Horner form with the operations of
-    :func:`twin.motion.quintic.evaluate_coefficients`, position alone. ~1.5 us a call where
-    ``evaluate`` takes ~20 (position, speed and acceleration on numpy vectors): the recorder
-    calls it at every 1 ms sample."""
-
-    def __init__(self, traj: Any, dims: int) -> None:
-        t, p, v, a = traj.times, traj.points, traj.velocities, traj.accelerations
-        self._times = t.tolist()
-        self._first, self._last = p[0, :dims].tolist(), p[-1, :dims].tolist()
-        # per segment, per coordinate: a0..a5, as QuinticTrajectory computes them
-        self._coeffs = [quintic_coefficients(p[k], p[k + 1], t[k + 1] - t[k], v[k], v[k + 1],
-                                             a[k], a[k + 1])[:, :dims].T.tolist()
-                        for k in range(t.size - 1)]
-
-    def __call__(self, t: float) -> list[float]:
-        times = self._times
-        if t <= times[0]:
-            return list(self._first)
-        if t >= times[-1]:
-            return list(self._last)
-        k = bisect.bisect_right(times, t) - 1
-        h = t - times[k]
-        return [c0 + h * (c1 + h * (c2 + h * (c3 + h * (c4 + h * c5))))
-                for c0, c1, c2, c3, c4, c5 in self._coeffs[k]]
-
-
-class PlannedTip:
-    """The planned tip's x and z (m, working plane) of :meth:`twin.cosim.TipPlan.tip_reference`
-    at t, to the bit: the tip quintic's position (:class:`QuinticPosition`) in the
-    tip-space segments, tip_reference itself in the cylinder-space ones (~7 us)."""
-
-    def __init__(self, plan: TipPlan) -> None:
-        self.plan = plan
-        self._tip = QuinticPosition(plan.tip, 2)
-
-    def __call__(self, t: float) -> list[float]:
-        plan = self.plan
-        tc = min(max(t, plan.t0), plan.t1)
-        if plan.in_cylinder_space(tc):
-            planned = plan.tip_reference(tc)
-            return [float(planned[0]), float(planned[1])]
-        return self._tip(tc)
 
 
 def _attachments(model: Any) -> dict[str, tuple[str, bytes]]:
@@ -207,7 +158,7 @@ class RunRecorder:
         #: the plan at a sample's time (/operator after the commands); None: a valve table
         self._plan_at = None if plan is None else _planned_lengths(plan)
         self._tip_plan = tip_plan_of(model.operator)
-        self._planned_tip = None if self._tip_plan is None else PlannedTip(self._tip_plan)
+        self._planned_tip = None if self._tip_plan is None else self._tip_plan.tip_xz
         self.topics = tp.excavator_topics(joints=self.joints, cylinders=self.functions,
                                           sections=self.sections, losses=groups,
                                           terrain_points=TERRAIN_POINTS,

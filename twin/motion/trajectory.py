@@ -107,6 +107,8 @@ class QuinticTrajectory:
         self._coeffs = [quintic_coefficients(p[k], p[k + 1], t[k + 1] - t[k], v[k], v[k + 1],
                                              a[k], a[k + 1]) for k in range(t.size - 1)]
         self._rest = np.zeros(p.shape[1])
+        # per segment, per coordinate: a0..a5 as Python floats (position())
+        self._coeff_lists = [c.T.tolist() for c in self._coeffs]
 
     @property
     def n_dims(self) -> int:
@@ -138,6 +140,21 @@ class QuinticTrajectory:
             return self.points[-1].copy(), self._rest.copy(), self._rest.copy()
         k = bisect.bisect_right(tl, t) - 1
         return evaluate_coefficients(self._coeffs[k], t - tl[k])
+
+    def position(self, t: float, dims: int | None = None) -> list[float]:
+        """``evaluate(t)[0][:dims]`` to the bit, as Python floats: eq. 4.8 in Horner form with
+        the operations of :func:`twin.motion.quintic.evaluate_coefficients`, position alone
+        (~1.5 us a call where ``evaluate`` takes ~20: the run's recorder calls it at every
+        1 ms sample). Held at the end points outside [t_start, t_end]."""
+        tl = self._t_list
+        if t <= tl[0]:
+            return self.points[0, :dims].tolist()
+        if t >= tl[-1]:
+            return self.points[-1, :dims].tolist()
+        k = bisect.bisect_right(tl, t) - 1
+        h = t - tl[k]
+        return [c0 + h * (c1 + h * (c2 + h * (c3 + h * (c4 + h * c5))))
+                for c0, c1, c2, c3, c4, c5 in self._coeff_lists[k][:dims]]
 
     def sample(self, ts: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Arrays (len(ts), n_dims) of position, velocity and acceleration at times ``ts``."""
