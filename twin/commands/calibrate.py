@@ -19,6 +19,7 @@ from pathlib import Path
 
 from twin.commands import jsonout
 from twin.commands.interrupts import held_while_building
+from twin.commands.replay import add_replay_inputs
 from twin.errors import TwinInputError
 from twin.outputs import file_name, input_name
 
@@ -32,16 +33,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="write the calibrated parameter set here")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     parser.add_argument("--list", action="store_true", help="list the parameters and exit")
-    parser.add_argument("--scenario", type=input_name, metavar="S.toml",
-                        help="parameter files from a scenario")
-    parser.add_argument("--pump", type=input_name, metavar="PUMP.toml",
-                        help="starting pump parameter set")
-    parser.add_argument("--valve", type=input_name, metavar="VALVE.toml",
-                        help="starting valve parameter set")
-    parser.add_argument("--mapping", type=input_name, metavar="MAP.toml",
-                        help="column mapping for another logger's CSV")
-    parser.add_argument("--engine-rpm", type=float, metavar="RPM",
-                        help="engine speed for a log without an engine_speed channel")
+    add_replay_inputs(parser, scenario="parameter files from a scenario",
+                      pump="starting pump parameter set", valve="starting valve parameter set")
     parser.add_argument("--max-replays", type=int, default=80, metavar="N",
                         help="bound on the replays of the whole fit (default 80)")
     parser.add_argument("--force", action="store_true",

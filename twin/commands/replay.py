@@ -30,20 +30,28 @@ def configure(parser: argparse.ArgumentParser) -> None:
                              "(default); full: the coupled machine")
     parser.add_argument("--soil", metavar="TYPE",
                         help="soil of a full replay (twin/data/soils.toml, or none)")
-    parser.add_argument("--scenario", type=input_name, metavar="S.toml",
-                        help="machine, parameter files and initial pose (default: bundled)")
-    parser.add_argument("--pump", type=input_name, metavar="PUMP.toml",
-                        help="pump parameter set (MVP 60 format)")
-    parser.add_argument("--valve", type=input_name, metavar="VALVE.toml",
-                        help="valve parameter set (DPX 100 format)")
-    parser.add_argument("--mapping", type=input_name, metavar="MAP.toml",
-                        help="column mapping for another logger's CSV")
-    parser.add_argument("--engine-rpm", type=float, metavar="RPM",
-                        help="engine speed for a log without an engine_speed channel")
+    add_replay_inputs(parser,
+                      scenario="machine, parameter files and initial pose (default: bundled)",
+                      pump="pump parameter set (MVP 60 format)",
+                      valve="valve parameter set (DPX 100 format)")
     parser.add_argument("--log-rate", type=float, default=1000.0, metavar="HZ",
                         help="samples per simulated second in the run log (default 1000)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument("--force", action="store_true", help="replace an existing RUN.mcap")
+
+
+def add_replay_inputs(parser: argparse.ArgumentParser, *, scenario: str, pump: str,
+                      valve: str) -> None:
+    """What a replay reads besides the log, as ``twin replay`` and ``twin calibrate`` (which
+    fits on replays) both take it: ``--scenario``, ``--pump``, ``--valve`` (each command's
+    help text), ``--mapping`` and ``--engine-rpm``."""
+    parser.add_argument("--scenario", type=input_name, metavar="S.toml", help=scenario)
+    parser.add_argument("--pump", type=input_name, metavar="PUMP.toml", help=pump)
+    parser.add_argument("--valve", type=input_name, metavar="VALVE.toml", help=valve)
+    parser.add_argument("--mapping", type=input_name, metavar="MAP.toml",
+                        help="column mapping for another logger's CSV")
+    parser.add_argument("--engine-rpm", type=float, metavar="RPM",
+                        help="engine speed for a log without an engine_speed channel")
 
 
 def default_output(field: Path) -> Path:
