@@ -1256,11 +1256,17 @@ def plane_tip_error(reach: float, z: float, planned: Sequence[float]) -> float:
     return math.hypot(reach - float(planned[0]), z - float(planned[1]))
 
 
+def trajectory_plan(operator: Any) -> Any | None:
+    """The plan a trajectory operator follows (``plan(t)``: cylinder lengths and speeds,
+    then with the swing drive the swing angle and rate), None for a valve table."""
+    return operator.plan if isinstance(operator, TrackingOperator) else None
+
+
 def tip_plan_of(operator: Any) -> TipPlan | None:
     """The tip-space plan a tracking operator follows (also under a swing drive's
     :class:`SwingPlan`), or None: valve tables, joint- and cylinder-space plans."""
-    plan = getattr(operator, "plan", None)
-    plan = getattr(plan, "cylinders", plan) if isinstance(plan, SwingPlan) else plan
+    plan = trajectory_plan(operator)
+    plan = plan.cylinders if isinstance(plan, SwingPlan) else plan
     return plan if isinstance(plan, TipPlan) else None
 
 

@@ -25,12 +25,11 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from twin.cosim import SwingPlan, plane_tip_error, tip_plan_of
+from twin.cosim import SwingPlan, plane_tip_error, tip_plan_of, trajectory_plan
 from twin.hydraulics.circuit import SWING
 from twin.io import topics as tp
 from twin.io.log import RunLogWriter
 from twin.mechanics.machine import plane_reach
-from twin.motion.operator import TrackingOperator
 from twin.resources import data_path
 from twin.scenario import parameter_overrides_of
 
@@ -66,12 +65,6 @@ def _operator(pilots: np.ndarray, engine_speed: float) -> list[float]:
         row += [max(p, 0.0), max(-p, 0.0)]
     row.append(engine_speed)
     return row
-
-
-def trajectory_plan(operator: Any) -> Any | None:
-    """The plan a trajectory operator follows (``plan(t)``: cylinder lengths and speeds,
-    then with the swing drive the swing angle and rate), None for a valve table."""
-    return operator.plan if isinstance(operator, TrackingOperator) else None
 
 
 def _planned_lengths(plan: Any) -> Callable[[float], list[float]]:
